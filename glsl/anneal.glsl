@@ -1,61 +1,158 @@
-// Stage 3: one damped-Jacobi annealing step, src -> dst. Twin:
-// src/reference/anneal.rs. Included by anneal.comp (USE_SUBGROUP: left and
-// right neighbors from subgroup shuffles) and anneal_portable.comp (plain
-// loads, no subgroup extension). A lane uses a shuffled value only after
-// checking, by the shuffled pixel index, that it is really that neighbor,
-// so any invocation-to-lane mapping gives the same result as the loads.
+// Stage 3: `pc.steps` damped-Jacobi annealing steps in one dispatch
+// (temporal blocking), src -> dst. Twin: src/reference/anneal.rs. Included
+// by anneal.comp (USE_SUBGROUP: left and right neighbors from subgroup
+// shuffles) and anneal_portable.comp (shared memory only).
+//
+// A workgroup is one row of WG invocations; invocation `lane` owns image
+// column x0 - HALO + lane and the R = ROWS + 2 HALO rows y0 - HALO .. of
+// it, kept in registers for all steps. Up and down neighbors are then
+// registers; left and right ones come from the neighbor lanes through
+// shared memory (or a subgroup shuffle). The outermost row and column of
+// the block are never updated, so after n steps only cells at least n from
+// the block's border are exact; with n <= HALO that includes the core
+// (ROWS rows by WG - 2 HALO columns), the only cells written out.
 #include "common.glsl"
 
-void main() {
-    uint p = pixel_index();
-    bool inside = p < pc.npix;
-    uint pl = inside ? p : pc.npix - 1u;
-    float s = src[pl];
+layout(constant_id = 1) const uint ROWS = 16u;
+layout(constant_id = 2) const uint HALO = 4u;
+const uint R = ROWS + 2u * HALO;
+const uint WG = gl_WorkGroupSize.x;
 
-    float left = 0.0;
-    float right = 0.0;
-    bool have_left = false;
-    bool have_right = false;
-#if USE_SUBGROUP
-    {
-        // Every lane is still active here: no early return above.
-        float su = subgroupShuffleUp(s, 1u);
-        uint pu = subgroupShuffleUp(pl, 1u);
-        float sd = subgroupShuffleDown(s, 1u);
-        uint pd = subgroupShuffleDown(pl, 1u);
-        uint lane = gl_SubgroupInvocationID;
-        have_left = lane > 0u && pu + 1u == pl;
-        have_right = lane + 1u < gl_SubgroupSize && pd == pl + 1u;
-        left = su;
-        right = sd;
-    }
-#endif
-    if (!inside) {
-        return;
-    }
-    uint x = p % pc.width;
-    uint y = p / pc.width;
+// Two copies so that one barrier per step suffices; column WG + 1 and 0 are
+// padding for the block's outer lanes, never written after the clear.
+shared float xchg[2][R][WG + 2u];
+
+const uint C_LEFT = 1u;
+const uint C_RIGHT = 2u;
+const uint C_UP = 4u;
+const uint C_DOWN = 8u;
+
+// Which of pixel p's neighbors are coupled to it: inside the image, not
+// separated by an edge (both edge pixels) and not known (masked).
+uint coupling(uint x, uint y, uint p) {
     bool ep = is_edge(p);
-    float sum = 0.0;
-    uint cnt = 0u;
-    // Order left, right, up, down, as in the reference. A known (masked)
-    // neighbor is not coupled: the robot must not pull on free space.
+    uint c = 0u;
     if (x > 0u && !(ep && is_edge(p - 1u)) && !is_known(p - 1u)) {
-        sum += have_left ? left : src[p - 1u];
-        cnt += 1u;
+        c |= C_LEFT;
     }
     if (x + 1u < pc.width && !(ep && is_edge(p + 1u)) && !is_known(p + 1u)) {
-        sum += have_right ? right : src[p + 1u];
-        cnt += 1u;
+        c |= C_RIGHT;
     }
     if (y > 0u && !(ep && is_edge(p - pc.width)) && !is_known(p - pc.width)) {
-        sum += src[p - pc.width];
-        cnt += 1u;
+        c |= C_UP;
     }
     if (y + 1u < pc.height && !(ep && is_edge(p + pc.width)) && !is_known(p + pc.width)) {
-        sum += src[p + pc.width];
-        cnt += 1u;
+        c |= C_DOWN;
     }
-    float star = (pc.w_stat * stat[p] + pc.w_spat * sum) / (pc.w_stat + pc.w_spat * float(cnt));
-    dst[p] = clamp(s + pc.temperature * (star - s), 0.0, 1.0);
+    return c;
+}
+
+void main() {
+    uint lane = gl_LocalInvocationID.x;
+    int x = int(gl_WorkGroupID.x * (WG - 2u * HALO) + lane) - int(HALO);
+    int y0 = int(gl_WorkGroupID.y * ROWS) - int(HALO);
+    bool col_in = x >= 0 && x < int(pc.width);
+
+    // State, coupled neighbors and the coefficients of the local minimizer
+    // s* = ca + Σ coupled cb·s(m) (src/reference/anneal.rs).
+    float s[R];
+    uint cp[R];
+    float ca[R];
+    float cb[R];
+    for (uint r = 0u; r < R; ++r) {
+        int y = y0 + int(r);
+        s[r] = 0.0;
+        cp[r] = 0u;
+        ca[r] = 0.0;
+        cb[r] = 0.0;
+        if (col_in && y >= 0 && y < int(pc.height)) {
+            uint p = uint(y) * pc.width + uint(x);
+            s[r] = src[p];
+            cp[r] = coupling(uint(x), uint(y), p);
+            float den = pc.w_stat + pc.w_spat * float(bitCount(cp[r]));
+            ca[r] = pc.w_stat * stat[p] / den;
+            cb[r] = pc.w_spat / den;
+        }
+    }
+
+#if USE_SUBGROUP
+    // A lane takes a shuffled value only if the shuffled lane index shows it
+    // is really its neighbor; otherwise it goes through shared memory.
+    uint up_lane = subgroupShuffleUp(lane, 1u);
+    uint down_lane = subgroupShuffleDown(lane, 1u);
+    uint sgi = gl_SubgroupInvocationID;
+    bool sh_left = sgi > 0u && up_lane + 1u == lane;
+    bool sh_right = sgi + 1u < gl_SubgroupSize && down_lane == lane + 1u;
+    bool publish = !(sh_left && sh_right);
+#else
+    const bool sh_left = false;
+    const bool sh_right = false;
+    const bool publish = true;
+#endif
+
+    if (lane < 2u) {
+        for (uint r = 0u; r < R; ++r) {
+            xchg[0][r][lane * (WG + 1u)] = 0.0;
+            xchg[1][r][lane * (WG + 1u)] = 0.0;
+        }
+    }
+
+    for (uint i = 0u; i < pc.steps; ++i) {
+        uint t = pc.step0 + i;
+        uint b = i & 1u;
+        // T_t = T0 (k_max - t) / k_max, as Params::temperature computes it.
+        float temp = pc.temperature * (float(pc.k_max - t) * pc.inv_k_max);
+        if (publish) {
+            for (uint r = 0u; r < R; ++r) {
+                xchg[b][r][lane + 1u] = s[r];
+            }
+        }
+        // The copy `b` was last read two steps ago, before the previous
+        // step's barrier, so this one barrier orders both hazards.
+        memoryBarrierShared();
+        barrier();
+        float up = s[0];
+        for (uint r = 1u; r + 1u < R; ++r) {
+            float c = s[r];
+#if USE_SUBGROUP
+            float l = subgroupShuffleUp(c, 1u);
+            float rt = subgroupShuffleDown(c, 1u);
+#else
+            float l = 0.0;
+            float rt = 0.0;
+#endif
+            if (!sh_left) {
+                l = xchg[b][r][lane];
+            }
+            if (!sh_right) {
+                rt = xchg[b][r][lane + 2u];
+            }
+            uint k = cp[r];
+            // Order left, right, up, down, as in the reference.
+            float star = ca[r];
+            if ((k & C_LEFT) != 0u) {
+                star += cb[r] * l;
+            }
+            if ((k & C_RIGHT) != 0u) {
+                star += cb[r] * rt;
+            }
+            if ((k & C_UP) != 0u) {
+                star += cb[r] * up;
+            }
+            if ((k & C_DOWN) != 0u) {
+                star += cb[r] * s[r + 1u];
+            }
+            up = c;
+            s[r] = clamp(c + temp * (star - c), 0.0, 1.0);
+        }
+    }
+
+    if (col_in && lane >= HALO && lane < WG - HALO) {
+        for (uint r = HALO; r < HALO + ROWS; ++r) {
+            int y = y0 + int(r);
+            if (y < int(pc.height)) {
+                dst[uint(y) * pc.width + uint(x)] = s[r];
+            }
+        }
+    }
 }

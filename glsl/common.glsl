@@ -17,12 +17,16 @@ layout(push_constant, std430) uniform Push {
     uint edge_threshold;  // edge pixel iff S >= this
     float w_stat;
     float w_spat;
-    float temperature;    // T of this annealing step
+    float temperature;    // T0 of the annealing schedule
     float beta;
     float theta_replace;
     float w_new;          // weight of a prototype created this frame
     uint flags;           // FLAG_*
     float inv_k;          // 1/k, so that host and shader divide identically
+    uint k_max;           // annealing steps in all
+    float inv_k_max;      // 1/k_max, computed on the host as for inv_k
+    uint step0;           // first annealing step of this dispatch
+    uint steps;           // annealing steps of this dispatch
 } pc;
 
 const uint FLAG_CONDITIONAL = 1u;

@@ -13,7 +13,7 @@ use crate::stream::{FrameInput, FrameOutput, Stream};
 use crate::vk::command::Sync2;
 use crate::vk::device::{self, DeviceInfo, DeviceSelector};
 use crate::vk::instance::{Instance, InstanceConfig};
-use crate::vk::pipeline::Pipelines;
+use crate::vk::pipeline::{AnnealKernel, Pipelines};
 
 /// Environment variable that turns validation (with synchronization
 /// validation) on for every engine: `RISKSEG_VALIDATION=1`.
@@ -60,6 +60,23 @@ pub struct EngineConfig {
     /// Never use subgroup operations, even where the device has them
     /// (the portable annealing path).
     pub disable_subgroups: bool,
+    /// Which annealing kernel; `Auto` picks by device type (or by
+    /// `RISKSEG_ANNEAL=tiles|rows`).
+    pub anneal: AnnealChoice,
+}
+
+/// The annealing kernel an engine uses (both compute the same function;
+/// docs/performance.md has their speeds).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AnnealChoice {
+    /// Per-invocation tiles on CPU devices, shared-memory rows on GPUs.
+    #[default]
+    Auto,
+    /// glsl/anneal_tiles.comp: each invocation alone on an 8 × 8 tile.
+    Tiles,
+    /// glsl/anneal.comp (or anneal_portable.comp without subgroups):
+    /// workgroup rows exchanging neighbors through shuffles and shared memory.
+    Rows,
 }
 
 impl EngineConfig {
@@ -139,6 +156,44 @@ fn env_validation() -> bool {
     std::env::var(VALIDATION_ENV).is_ok_and(|v| v == "1" || v.eq_ignore_ascii_case("true"))
 }
 
+/// The annealing kernel for a device (measured in docs/performance.md):
+/// per-invocation tiles on CPU devices, shared-memory rows on GPUs; with
+/// `AnnealChoice::Auto`, `RISKSEG_ANNEAL=tiles|rows` overrides. The
+/// rows' width is a multiple of the subgroup size and the block fits the
+/// device's shared memory and workgroup limits.
+fn anneal_kernel(caps: &device::Caps, sg: u32, choice: AnnealChoice) -> AnnealKernel {
+    let limits = &caps.props.limits;
+    let fits = |k: &AnnealKernel| match *k {
+        AnnealKernel::Tiles => true,
+        AnnealKernel::Rows { width, rows, halo } => {
+            halo >= 1
+                && rows >= 1
+                && width > 2 * halo
+                && width <= limits.max_compute_work_group_invocations
+                && width <= limits.max_compute_work_group_size[0]
+                && k.shared_bytes() <= limits.max_compute_shared_memory_size
+        }
+    };
+    let choice = match (choice, std::env::var("RISKSEG_ANNEAL").as_deref()) {
+        (AnnealChoice::Auto, Ok("tiles")) => AnnealChoice::Tiles,
+        (AnnealChoice::Auto, Ok("rows")) => AnnealChoice::Rows,
+        (c, _) => c,
+    };
+    let cpu = caps.props.device_type == vk::PhysicalDeviceType::CPU;
+    if choice == AnnealChoice::Tiles || (choice == AnnealChoice::Auto && cpu) {
+        return AnnealKernel::Tiles;
+    }
+    let width = 64u32.div_ceil(sg) * sg;
+    let (mut rows, mut halo) = (16, 4);
+    while !fits(&AnnealKernel::Rows { width, rows, halo }) && rows > 1 {
+        rows /= 2;
+    }
+    while !fits(&AnnealKernel::Rows { width, rows, halo }) && halo > 1 {
+        halo -= 1;
+    }
+    AnnealKernel::Rows { width, rows, halo }
+}
+
 impl Engine {
     /// Creates an engine on the device `config` selects.
     pub fn new(config: &EngineConfig) -> Result<Engine> {
@@ -152,15 +207,7 @@ impl Engine {
         let device = device::create(&instance.instance, pd, &caps)?;
         // SAFETY: the queue family and index were requested at device creation.
         let queue = unsafe { device.get_device_queue(caps.queue_family, 0) };
-        Self::build(
-            instance,
-            pd,
-            caps,
-            device,
-            queue,
-            true,
-            config.disable_subgroups,
-        )
+        Self::build(instance, pd, caps, device, queue, true, config)
     }
 
     /// Creates an engine on the caller's Vulkan objects, owning none of
@@ -196,7 +243,7 @@ impl Engine {
             device,
             ext.queue,
             false,
-            false,
+            &EngineConfig::default(),
         )
     }
 
@@ -207,8 +254,9 @@ impl Engine {
         device: ash::Device,
         queue: vk::Queue,
         owns_device: bool,
-        disable_subgroups: bool,
+        config: &EngineConfig,
     ) -> Result<Engine> {
+        let (disable_subgroups, anneal) = (config.disable_subgroups, config.anneal);
         // On failure, destroy the device (if ours) before the instance drops.
         let cleanup = |device: &ash::Device| {
             if owns_device {
@@ -233,11 +281,15 @@ impl Engine {
                 });
             }
         };
-        let use_subgroup = caps.subgroup_shuffle && !disable_subgroups;
+        let kernel = anneal_kernel(&caps, caps.info.subgroup_size.clamp(1, 128), anneal);
+        // Only the rows kernel has a subgroup variant.
+        let use_subgroup = caps.subgroup_shuffle
+            && !disable_subgroups
+            && matches!(kernel, AnnealKernel::Rows { .. });
         // A multiple of the subgroup size, so that no subgroup is partial.
         let sg = caps.info.subgroup_size.clamp(1, 128);
         let workgroup = 64u32.div_ceil(sg) * sg;
-        let pipelines = match Pipelines::new(&device, workgroup, use_subgroup) {
+        let pipelines = match Pipelines::new(&device, workgroup, kernel, use_subgroup) {
             Ok(p) => p,
             Err(e) => {
                 drop(allocator);
@@ -305,6 +357,11 @@ impl Engine {
     /// Whether the annealing stage uses subgroup shuffles.
     pub fn uses_subgroups(&self) -> bool {
         self.ctx.use_subgroup
+    }
+
+    /// The annealing kernel this engine runs.
+    pub fn anneal_kernel(&self) -> AnnealKernel {
+        self.ctx.pipelines.anneal_kernel
     }
 
     /// Whether validation is on for this engine.

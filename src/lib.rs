@@ -30,9 +30,10 @@ pub mod stages;
 pub mod stream;
 pub mod vk;
 
-pub use engine::{BatchItem, Engine, EngineConfig, ExternalDevice};
+pub use engine::{AnnealChoice, BatchItem, Engine, EngineConfig, ExternalDevice};
 pub use error::{Error, Result};
 pub use params::{Criterion, Learning, NewWeight, Params, MAX_K, PARAM_NAMES};
 pub use stages::Stage;
 pub use stream::{Buf, FrameInput, FrameOutput, PixelFormat, Stream, Timings, KNOWN};
 pub use vk::device::{DeviceInfo, DeviceSelector};
+pub use vk::pipeline::AnnealKernel;

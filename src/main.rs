@@ -90,6 +90,9 @@ struct RunArgs {
     /// Never use subgroup operations (the portable annealing path).
     #[arg(long)]
     no_subgroups: bool,
+    /// Annealing kernel: auto (tiles on CPU devices, rows on GPUs), tiles or rows.
+    #[arg(long, value_enum, default_value_t = AnnealArg::Auto)]
+    anneal: AnnealArg,
     /// One camera of a batch run, instead of INPUT: a frame folder or CDnet
     /// dataset; its outputs go to OUT/NAME, NAME being the folder's own name
     /// unless given. Repeatable: the cameras are processed together, one
@@ -147,6 +150,9 @@ struct BenchArgs {
     /// Never use subgroup operations (the portable annealing path).
     #[arg(long)]
     no_subgroups: bool,
+    /// Annealing kernel: auto (tiles on CPU devices, rows on GPUs), tiles or rows.
+    #[arg(long, value_enum, default_value_t = AnnealArg::Auto)]
+    anneal: AnnealArg,
 }
 
 #[derive(Args)]
@@ -185,6 +191,7 @@ fn main() -> ExitCode {
             validation: a.validation,
             device: a.device,
             no_subgroups: a.no_subgroups,
+            anneal: a.anneal.into(),
             cameras: a.cameras,
             load_model: a.load_model,
             save_model: a.save_model,
@@ -211,6 +218,7 @@ fn main() -> ExitCode {
             sets: a.set,
             device: a.device,
             no_subgroups: a.no_subgroups,
+            anneal: a.anneal.into(),
         })
         .map(|()| true),
         Command::Devices { json } => cli::devices::cmd_devices(json).map(|()| true),
@@ -221,6 +229,24 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("riskseg: error: {e}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// `--anneal`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum AnnealArg {
+    Auto,
+    Tiles,
+    Rows,
+}
+
+impl From<AnnealArg> for riskseg::AnnealChoice {
+    fn from(a: AnnealArg) -> Self {
+        match a {
+            AnnealArg::Auto => riskseg::AnnealChoice::Auto,
+            AnnealArg::Tiles => riskseg::AnnealChoice::Tiles,
+            AnnealArg::Rows => riskseg::AnnealChoice::Rows,
         }
     }
 }

@@ -149,7 +149,18 @@ impl Params {
     /// Temperature of annealing step `t` (0-based): linear from T0 down to
     /// T0 / k_max, so every step moves and the last moves least.
     pub fn temperature(&self, t: u32) -> f32 {
-        self.t0 * (self.k_max - t) as f32 / self.k_max as f32
+        // Multiplying by a host-computed 1/k_max (not dividing) lets the
+        // annealing shader compute the same f32 exactly.
+        self.t0 * ((self.k_max - t) as f32 * self.inv_k_max())
+    }
+
+    /// 1 / k_max in f32 (0 when k_max is 0), as the annealing shader gets it.
+    pub fn inv_k_max(&self) -> f32 {
+        if self.k_max == 0 {
+            0.0
+        } else {
+            1.0 / self.k_max as f32
+        }
     }
 
     /// 1 / (2σ²), the Parzen exponent's scale.

@@ -41,6 +41,12 @@ pub struct Push {
     pub w_new: f32,
     pub flags: u32,
     pub inv_k: f32,
+    pub k_max: u32,
+    pub inv_k_max: f32,
+    /// First annealing step of a dispatch.
+    pub step0: u32,
+    /// Annealing steps of a dispatch.
+    pub steps: u32,
 }
 
 const FLAG_CONDITIONAL: u32 = 1;
@@ -70,12 +76,16 @@ impl Push {
             edge_threshold: params.edge_threshold(),
             w_stat: params.w_stat,
             w_spat: params.w_spat,
-            temperature: 0.0,
+            temperature: params.t0,
             beta: params.beta,
             theta_replace: params.theta_replace,
             w_new: mode.w_new,
             flags,
             inv_k: 1.0 / params.k as f32,
+            k_max: params.k_max,
+            inv_k_max: params.inv_k_max(),
+            step0: 0,
+            steps: 0,
         }
     }
 
@@ -106,7 +116,22 @@ impl Dispatch<'_> {
     /// # Safety
     /// `cb` must be recording; handles must be valid and compatible.
     pub unsafe fn run(&self, pipeline: vk::Pipeline, set: vk::DescriptorSet, push: &Push) {
-        let [x, y, z] = dispatch_size(push.npix, self.workgroup, self.max_groups_x);
+        let groups = dispatch_size(push.npix, self.workgroup, self.max_groups_x);
+        // SAFETY: forwarded from the caller.
+        unsafe { self.run_groups(pipeline, set, push, groups) }
+    }
+
+    /// As `run`, with an explicit workgroup count.
+    ///
+    /// # Safety
+    /// As `run`.
+    pub unsafe fn run_groups(
+        &self,
+        pipeline: vk::Pipeline,
+        set: vk::DescriptorSet,
+        push: &Push,
+        [x, y, z]: [u32; 3],
+    ) {
         // SAFETY: forwarded from the caller.
         unsafe {
             let d = self.device;

@@ -716,7 +716,13 @@ impl Stream {
 
     /// (descriptor set whose `src` is the final state, final state, output).
     fn route(&self) -> (usize, Buf, Buf) {
-        match self.params.k_max {
+        // One set per annealing dispatch: Stat -> A, then A -> B, B -> A.
+        match self
+            .ctx
+            .pipelines
+            .anneal_kernel
+            .dispatches(self.params.k_max)
+        {
             0 => (0, Buf::Stat, Buf::StateA),
             k if k % 2 == 1 => (1, Buf::StateA, Buf::StateB),
             _ => (2, Buf::StateB, Buf::StateA),
@@ -878,17 +884,21 @@ impl Stream {
                 barrier(command::COMPUTE_TO_COMPUTE);
             }
             if plan.anneal && self.params.k_max > 0 {
-                for t in 0..self.params.k_max {
-                    if t > 0 {
+                let kernel = ctx.pipelines.anneal_kernel;
+                let groups =
+                    kernel.groups(self.width, self.height, run.workgroup, run.max_groups_x);
+                for n in 0..kernel.dispatches(self.params.k_max) {
+                    if n > 0 {
                         barrier(command::COMPUTE_TO_COMPUTE);
                     }
-                    push.temperature = self.params.temperature(t);
-                    let set = match t {
+                    push.step0 = n * kernel.steps();
+                    push.steps = kernel.steps().min(self.params.k_max - push.step0);
+                    let set = match n {
                         0 => 0,
-                        t if t % 2 == 1 => 1,
+                        n if n % 2 == 1 => 1,
                         _ => 2,
                     };
-                    run.run(ctx.pipelines.anneal, self.sets[set], &push);
+                    run.run_groups(ctx.pipelines.anneal, self.sets[set], &push, groups);
                 }
                 barrier(command::COMPUTE_TO_COMPUTE);
             }

@@ -16,7 +16,7 @@ mod common;
 use common::{f32s, seed, to_bytes_f32, to_bytes_u32, Rng};
 use riskseg::reference::{self, bnn, edges, learn, Model, OCCUPIED};
 use riskseg::stream::words;
-use riskseg::{Buf, Criterion, Learning, Params, Stage};
+use riskseg::{AnnealChoice, AnnealKernel, Buf, Criterion, EngineConfig, Learning, Params, Stage};
 
 const SIZES: [(u32, u32); 5] = [(1, 1), (17, 5), (64, 3), (33, 31), (320, 240)];
 const POISON: u32 = 0xFFFF_FFFF;
@@ -194,18 +194,25 @@ fn classify_matches_reference() {
     common::assert_no_validation_errors(&engine);
 }
 
-fn check_anneal(disable_subgroups: bool, name: &str) {
+fn check_anneal(anneal: AnnealChoice, disable_subgroups: bool, name: &str) {
     let mut rng = Rng::new(seed(name));
-    let engine = common::engine_with(disable_subgroups);
+    let engine = common::engine_config(EngineConfig {
+        anneal,
+        disable_subgroups,
+        ..EngineConfig::default()
+    });
+    let rows = matches!(engine.anneal_kernel(), AnnealKernel::Rows { .. });
+    assert_eq!(rows, anneal == AnnealChoice::Rows);
     assert_eq!(
         engine.uses_subgroups(),
-        !disable_subgroups
+        rows && !disable_subgroups
             && engine
                 .device_info()
                 .subgroup_ops
                 .contains(&"shuffle_relative")
     );
-    for (w, h) in SIZES {
+    // Also a size one pixel past the rows kernel's 56-column, 16-row block.
+    for (w, h) in SIZES.into_iter().chain([(57, 17)]) {
         for k_max in [1, 2, 7, 20] {
             let params = Params {
                 k_max,
@@ -243,13 +250,30 @@ fn check_anneal(disable_subgroups: bool, name: &str) {
 }
 
 #[test]
-fn anneal_matches_reference_subgroup_path() {
-    check_anneal(false, "anneal_matches_reference_subgroup_path");
+fn anneal_matches_reference_tiles_kernel() {
+    check_anneal(
+        AnnealChoice::Tiles,
+        false,
+        "anneal_matches_reference_tiles_kernel",
+    );
 }
 
 #[test]
-fn anneal_matches_reference_portable_path() {
-    check_anneal(true, "anneal_matches_reference_portable_path");
+fn anneal_matches_reference_rows_subgroup_kernel() {
+    check_anneal(
+        AnnealChoice::Rows,
+        false,
+        "anneal_matches_reference_subgroup_path",
+    );
+}
+
+#[test]
+fn anneal_matches_reference_rows_portable_kernel() {
+    check_anneal(
+        AnnealChoice::Rows,
+        true,
+        "anneal_matches_reference_portable_path",
+    );
 }
 
 #[test]

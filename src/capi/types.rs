@@ -292,6 +292,7 @@ impl riskseg_engine_config {
             validation: self.validation != 0,
             sync_validation: self.sync_validation != 0,
             disable_subgroups: self.disable_subgroups != 0,
+            anneal: Default::default(),
         })
     }
 }

@@ -57,6 +57,8 @@ pub struct BenchOptions {
     pub device: Option<String>,
     /// Never use subgroup operations.
     pub no_subgroups: bool,
+    /// Which annealing kernel.
+    pub anneal: riskseg::AnnealChoice,
 }
 
 /// Parses `WxH` (also `WXH`), both at least 1.
@@ -504,6 +506,7 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
         validation: false,
         sync_validation: false,
         disable_subgroups: opts.no_subgroups,
+        anneal: opts.anneal,
     })?;
     let device = engine.device_info().name.clone();
     let chatty = !opts.json && std::io::stderr().is_terminal();

@@ -58,6 +58,8 @@ pub struct RunOptions {
     pub device: Option<String>,
     /// Never use subgroup operations.
     pub no_subgroups: bool,
+    /// Which annealing kernel.
+    pub anneal: riskseg::AnnealChoice,
     /// `--load-model` values: `FILE`, or `NAME=FILE` per camera.
     pub load_model: Vec<String>,
     /// `--save-model` values: `FILE`, or `NAME=FILE` per camera.
@@ -465,6 +467,7 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
         validation: opts.validation,
         sync_validation: opts.validation,
         disable_subgroups: opts.no_subgroups,
+        anneal: opts.anneal,
     })?;
     for cam in &mut cams {
         let mut stream = engine

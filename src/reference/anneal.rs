@@ -10,6 +10,10 @@
 //! This is damped Jacobi on the quadratic E; for 0 < T ≤ 1 it never raises E
 //! (docs/algorithm.md has the proof), and s* is a convex combination of
 //! values in [0, 1], so the clamp only guards rounding.
+//!
+//! The shaders compute s* as a(n) + Σ_{m∈C(n)} b(n)·s(m) with
+//! a = w_stat·stat/D and b = w_spat/D, D = w_stat + w_spat·|C(n)|, made once
+//! per pixel and dispatch (no division per step); so does this twin.
 
 use super::edges::{coupled, is_edge};
 use crate::params::Params;
@@ -31,22 +35,21 @@ pub fn step(
     (0..w * h)
         .map(|p| {
             let (x, y) = (p % w, p / w);
-            let (mut sum, mut cnt) = (0.0f32, 0u32);
-            // Fixed order (left, right, up, down): the shader sums the same way.
             let nbrs = [
                 (x > 0).then(|| p - 1),
                 (x + 1 < w).then(|| p + 1),
                 (y > 0).then(|| p - w),
                 (y + 1 < h).then(|| p + w),
             ];
-            for m in nbrs.into_iter().flatten() {
-                if coupled(bits, p, m) && !is_edge(known, m) {
-                    sum += src[m];
-                    cnt += 1;
-                }
-            }
-            let star = (params.w_stat * stat[p] + params.w_spat * sum)
-                / (params.w_stat + params.w_spat * cnt as f32);
+            let c = nbrs.map(|m| m.filter(|&m| coupled(bits, p, m) && !is_edge(known, m)));
+            let cnt = c.iter().flatten().count();
+            let den = params.w_stat + params.w_spat * cnt as f32;
+            let b = params.w_spat / den;
+            // Fixed order (left, right, up, down): the shaders sum the same way.
+            let star = c
+                .into_iter()
+                .flatten()
+                .fold(params.w_stat * stat[p] / den, |acc, m| acc + b * src[m]);
             let s = src[p];
             (s + temp * (star - s)).clamp(0.0, 1.0)
         })

@@ -5,11 +5,70 @@ use ash::vk;
 
 use crate::error::{Result, VkCall};
 use crate::shaders;
+use crate::vk::command::dispatch_size;
 
 /// Storage-buffer bindings of the shared set layout (glsl/common.glsl).
 pub const BINDINGS: u32 = 9;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
-pub const PUSH_SIZE: u32 = 64;
+pub const PUSH_SIZE: u32 = 80;
+
+/// Steps and tile side of glsl/anneal_tiles.comp (`TILE_STEPS`, `TILE`).
+pub const TILE_STEPS: u32 = 4;
+pub const TILE: u32 = 8;
+
+/// Which annealing kernel a device runs, and its block shape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AnnealKernel {
+    /// glsl/anneal_tiles.comp: each invocation steps its own TILE × TILE
+    /// tile in registers, no shared memory (CPU devices, where the SIMD
+    /// lanes are invocations).
+    Tiles,
+    /// glsl/anneal.comp (or anneal_portable.comp): a workgroup is one row
+    /// of `width` invocations, each owning `rows + 2·halo` pixels of a
+    /// column, exchanging left and right neighbors through subgroup
+    /// shuffles and shared memory, `halo` steps a dispatch (GPUs).
+    Rows { width: u32, rows: u32, halo: u32 },
+}
+
+impl AnnealKernel {
+    /// Annealing steps one dispatch runs.
+    pub fn steps(&self) -> u32 {
+        match *self {
+            AnnealKernel::Tiles => TILE_STEPS,
+            AnnealKernel::Rows { halo, .. } => halo,
+        }
+    }
+
+    /// Dispatches for `k_max` steps.
+    pub fn dispatches(&self, k_max: u32) -> u32 {
+        k_max.div_ceil(self.steps())
+    }
+
+    /// Workgroups covering a `width` × `height` image; `workgroup` and
+    /// `max_groups_x` as for the per-pixel stages.
+    pub fn groups(&self, width: u32, height: u32, workgroup: u32, max_groups_x: u32) -> [u32; 3] {
+        match *self {
+            AnnealKernel::Tiles => {
+                let tiles = width.div_ceil(TILE) * height.div_ceil(TILE);
+                dispatch_size(tiles, workgroup, max_groups_x)
+            }
+            AnnealKernel::Rows {
+                width: wg,
+                rows,
+                halo,
+            } => [width.div_ceil(wg - 2 * halo), height.div_ceil(rows), 1],
+        }
+    }
+
+    /// Shared memory the kernel declares.
+    pub fn shared_bytes(&self) -> u32 {
+        match *self {
+            AnnealKernel::Tiles => 0,
+            // Two copies of (rows + 2 halo) × (width + 2) f32.
+            AnnealKernel::Rows { width, rows, halo } => 2 * (rows + 2 * halo) * (width + 2) * 4,
+        }
+    }
+}
 
 /// The compute pipelines of the four stages.
 pub struct Pipelines {
@@ -21,13 +80,20 @@ pub struct Pipelines {
     pub learn: vk::Pipeline,
     /// Invocations per workgroup (specialization constant 0).
     pub workgroup: u32,
+    /// The annealing kernel and its block shape.
+    pub anneal_kernel: AnnealKernel,
 }
 
 impl Pipelines {
     /// Builds every pipeline. `use_subgroup` selects the annealing shader
     /// with subgroup shuffles (glsl/anneal.comp) over the portable one
     /// (glsl/anneal_portable.comp, which declares no subgroup capability).
-    pub fn new(device: &ash::Device, workgroup: u32, use_subgroup: bool) -> Result<Self> {
+    pub fn new(
+        device: &ash::Device,
+        workgroup: u32,
+        anneal_kernel: AnnealKernel,
+        use_subgroup: bool,
+    ) -> Result<Self> {
         let mut p = Pipelines {
             set_layout: vk::DescriptorSetLayout::null(),
             layout: vk::PipelineLayout::null(),
@@ -36,6 +102,7 @@ impl Pipelines {
             anneal: vk::Pipeline::null(),
             learn: vk::Pipeline::null(),
             workgroup,
+            anneal_kernel,
         };
         // On error, destroy what was made (null handles are ignored).
         match p.build(device, use_subgroup) {
@@ -71,29 +138,40 @@ impl Pipelines {
         // SAFETY: as above.
         self.layout =
             unsafe { device.create_pipeline_layout(&info, None) }.vk("vkCreatePipelineLayout")?;
-        self.edges = self.pipeline(device, shaders::EDGES)?;
-        self.classify = self.pipeline(device, shaders::CLASSIFY)?;
-        let anneal = if use_subgroup {
-            shaders::ANNEAL
-        } else {
-            shaders::ANNEAL_PORTABLE
+        let wg = [self.workgroup];
+        self.edges = self.pipeline(device, shaders::EDGES, &wg)?;
+        self.classify = self.pipeline(device, shaders::CLASSIFY, &wg)?;
+        self.anneal = match self.anneal_kernel {
+            AnnealKernel::Tiles => self.pipeline(device, shaders::ANNEAL_TILES, &wg)?,
+            AnnealKernel::Rows { width, rows, halo } => {
+                let code = if use_subgroup {
+                    shaders::ANNEAL
+                } else {
+                    shaders::ANNEAL_PORTABLE
+                };
+                self.pipeline(device, code, &[width, rows, halo])?
+            }
         };
-        self.anneal = self.pipeline(device, anneal)?;
-        self.learn = self.pipeline(device, shaders::LEARN)?;
+        self.learn = self.pipeline(device, shaders::LEARN, &wg)?;
         Ok(())
     }
 
-    fn pipeline(&self, device: &ash::Device, code: &[u32]) -> Result<vk::Pipeline> {
+    /// A pipeline of `code` with u32 specialization constants 0, 1, … set
+    /// to `spec` (constant 0 is always the workgroup width).
+    fn pipeline(&self, device: &ash::Device, code: &[u32], spec: &[u32]) -> Result<vk::Pipeline> {
         let info = vk::ShaderModuleCreateInfo::default().code(code);
         // SAFETY: `code` is SPIR-V from build.rs.
         let module =
             unsafe { device.create_shader_module(&info, None) }.vk("vkCreateShaderModule")?;
-        // Specialization constant 0: invocations per workgroup.
-        let entries = [vk::SpecializationMapEntry::default()
-            .constant_id(0)
-            .offset(0)
-            .size(4)];
-        let data = self.workgroup.to_ne_bytes();
+        let entries: Vec<_> = (0..spec.len() as u32)
+            .map(|i| {
+                vk::SpecializationMapEntry::default()
+                    .constant_id(i)
+                    .offset(4 * i)
+                    .size(4)
+            })
+            .collect();
+        let data: Vec<u8> = spec.iter().flat_map(|v| v.to_ne_bytes()).collect();
         let spec_info = vk::SpecializationInfo::default()
             .map_entries(&entries)
             .data(&data);

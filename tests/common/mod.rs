@@ -12,9 +12,18 @@ pub fn engine() -> Engine {
 
 /// As [`engine`], optionally forcing the portable (no-subgroup) path.
 pub fn engine_with(disable_subgroups: bool) -> Engine {
-    let config = EngineConfig {
+    engine_config(EngineConfig {
         disable_subgroups,
         ..EngineConfig::validated()
+    })
+}
+
+/// As [`engine`], with `config` (validation is added).
+pub fn engine_config(config: EngineConfig) -> Engine {
+    let config = EngineConfig {
+        validation: true,
+        sync_validation: true,
+        ..config
     };
     match Engine::new(&config) {
         Ok(e) => {
