@@ -13,8 +13,9 @@
 #extension GL_EXT_control_flow_attributes : require
 #include "common.glsl"
 
-const int TILE = 8;
-const int TILE_STEPS = 4;
+// Macros, not constants, so that the step list below can be cut to length.
+#define TILE 8
+#define TILE_STEPS 4
 const int B = TILE + 2 * TILE_STEPS; // block side (at most 32: one word of flags)
 
 void main() {
@@ -129,9 +130,18 @@ void main() {
     // shrinking bounds skip the cells that could no longer reach the tile.
     float b[B][B] = a;
     if (pc.steps > 0u) STEP(a, b, 0)
+#if TILE_STEPS > 1
     if (pc.steps > 1u) STEP(b, a, 1)
+#endif
+#if TILE_STEPS > 2
     if (pc.steps > 2u) STEP(a, b, 2)
+#endif
+#if TILE_STEPS > 3
     if (pc.steps > 3u) STEP(b, a, 3)
+#endif
+#if TILE_STEPS > 4
+#error "write out more steps"
+#endif
     bool odd = (pc.steps & 1u) != 0u;
 
     [[unroll]] for (int r = TILE_STEPS; r < TILE_STEPS + TILE; ++r) {
