@@ -27,11 +27,14 @@ layout(push_constant, std430) uniform Push {
     float inv_k_max;      // 1/k_max, computed on the host as for inv_k
     uint step0;           // first annealing step of this dispatch
     uint steps;           // annealing steps of this dispatch
+    float calibration_a;  // output map sigmoid(a logit(p) + b), FLAG_CALIBRATE
+    float calibration_b;
 } pc;
 
 const uint FLAG_CONDITIONAL = 1u;
 const uint FLAG_PAPER_EQ3 = 2u;
 const uint FLAG_POSTERIOR = 4u;  // new prototypes take max(w_new, p(b))
+const uint FLAG_CALIBRATE = 8u; // calibrate the output p(obstacle)
 
 const uint OCCUPIED = 0xFF000000u;
 const uint AUX_HAS = 0x80u;

@@ -1,9 +1,12 @@
 #version 460
 // Stage 4: conditional (eq. 9) or traditional (eq. 2) learning and prototype
 // replacement. Reads the final annealed p(b) from `src` and writes the
-// output p(obstacle) = 1 - p(b) into `dst`, the state buffer annealing no
+// output p(obstacle) = 1 - p(b), calibrated, into `dst`, the state buffer annealing no
 // longer needs. Twin: src/reference/learn.rs.
 #include "common.glsl"
+
+// Clip of the calibration's logit (src/reference/learn.rs CALIB_CLIP).
+const float CALIB_CLIP = 1e-4;
 
 void main() {
     uint p = pixel_index();
@@ -16,7 +19,14 @@ void main() {
         return;
     }
     float pb = src[p];
-    dst[p] = 1.0 - pb;
+    float po = 1.0 - pb;
+    if ((pc.flags & FLAG_CALIBRATE) != 0u) {
+        // p(obstacle) = sigmoid(a logit(p) + b), p clipped off 0 and 1.
+        float q = clamp(po, CALIB_CLIP, 1.0 - CALIB_CLIP);
+        float z = pc.calibration_a * log(q / (1.0 - q)) + pc.calibration_b;
+        po = 1.0 / (1.0 + exp(-z));
+    }
+    dst[p] = po;
     uint a = uint(aux[p]);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
     bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;

@@ -370,6 +370,14 @@ typedef struct riskseg_params {
      * Weight of prototypes created after the bootstrap.
      */
     riskseg_new_weight new_weight;
+    /**
+     * Output calibration slope a in (0, 100] (1 with b = 0: off).
+     */
+    float calibration_a;
+    /**
+     * Output calibration offset b in [-20, 20].
+     */
+    float calibration_b;
 } riskseg_params;
 
 /**

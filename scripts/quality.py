@@ -31,25 +31,32 @@ BIN = os.environ.get("RISKSEG_BIN") or os.path.join(ROOT, "target", "release", "
 DATASETS = [("cdnet-highway", "highway"), ("sbi-hallandmonitor", "HallAndMonitor")]
 
 # (label, --set list). Each ablation changes one thing against the default.
+RAW = "default without calibration (raw p)"
 ABLATIONS = [
     ("default", []),
+    (RAW, ["calibration_a=1", "calibration_b=0"]),
     ("BNN alone (k_max=0, traditional)", ["k_max=0", "learning=traditional"]),
     ("BNN + spatial coherence (traditional)", ["learning=traditional"]),
     ("BNN alone + conditional learning (k_max=0)", ["k_max=0"]),
     ("paper's spatial weights (w_spat=0.4, theta_edge=0.1)", ["w_spat=0.4", "theta_edge=0.1"]),
+    ("previous spatial weight (w_spat=3.2)", ["w_spat=3.2"]),
+    ("theta_edge=0.45", ["theta_edge=0.45"]),
+    ("beta=0.1 (paper)", ["beta=0.1"]),
     ("sigma=12.7", ["sigma=12.7"]),
     ("sigma=4", ["sigma=4"]),
     ("novelty c=0.1", ["novelty=0.1"]),
     ("theta_act=0.9 (paper)", ["theta_act=0.9"]),
+    ("theta_act=0.05", ["theta_act=0.05"]),
     ("new_weight=w_init (paper)", ["new_weight=w_init"]),
     ("criterion=paper_eq3", ["criterion=paper_eq3"]),
-    ("theta_replace=0.5", ["theta_replace=0.5"]),
-    ("theta_replace=0.9", ["theta_replace=0.9"]),
+    ("theta_replace=0.65", ["theta_replace=0.65"]),
+    ("theta_replace=0.8", ["theta_replace=0.8"]),
     ("bootstrap_frames=50", ["bootstrap_frames=50"]),
     ("bootstrap_frames=1", ["bootstrap_frames=1"]),
     ("t0=0.5 (cooler schedule)", ["t0=0.5"]),
 ]
-QUICK = {"default", "BNN alone (k_max=0, traditional)", "BNN + spatial coherence (traditional)"}
+QUICK = {"default", RAW, "BNN alone (k_max=0, traditional)", "BNN + spatial coherence (traditional)",
+         "theta_replace=0.65"}
 
 
 def sh(cmd, **kw):
@@ -57,7 +64,7 @@ def sh(cmd, **kw):
 
 
 def riskseg_run(dataset, out, sets):
-    args = [BIN, "run", dataset, "--out", out, "--quiet"]
+    args = [BIN, "run", dataset, "--out", out, "--quiet", "--prob-format", "u16"]
     for s in sets:
         args += ["--set", s]
     sh(args)
@@ -98,6 +105,56 @@ def bag_recall(dataset, out):
         tp += int((g & r).sum())
         pos += int(g.sum())
     return tp / pos if pos else float("nan")
+
+
+def histograms(dataset, out):
+    """Counts of the u16 prob values over the scored pixels (CDnet rules:
+    temporal ROI, ROI.bmp, ground truth not 85/170): (background, obstacle)."""
+    import cv2
+    import numpy as np
+
+    first, last = map(int, open(os.path.join(dataset, "temporalROI.txt")).read().split()[:2])
+    roi = cv2.imread(os.path.join(dataset, "ROI.bmp"), cv2.IMREAD_GRAYSCALE) > 0
+    h0 = np.zeros(65536, np.int64)
+    h1 = np.zeros(65536, np.int64)
+    for i in range(first, last + 1):
+        gt = cv2.imread(os.path.join(dataset, "groundtruth", f"gt{i:06d}.png"), cv2.IMREAD_GRAYSCALE)
+        prob = cv2.imread(os.path.join(out, f"prob{i:06d}.png"), cv2.IMREAD_UNCHANGED)
+        if gt is None or prob is None:
+            continue
+        scored = roi & (gt != 85) & (gt != 170)
+        h0 += np.bincount(prob[scored & (gt <= 50)], minlength=65536)
+        h1 += np.bincount(prob[scored & (gt == 255)], minlength=65536)
+    return h0, h1
+
+
+def fit_calibration(hists):
+    """(a, b) of p' = sigmoid(a logit(clip(p, 1e-4)) + b) minimizing the mean
+    over datasets of the Brier score: a grid, then a pattern search."""
+    import numpy as np
+
+    p = np.clip(np.arange(65536) / 65535.0, 1e-4, 1 - 1e-4)
+    logit = np.log(p / (1 - p))
+
+    def brier(a, b, h0, h1):
+        q = 1 / (1 + np.exp(-(a * logit + b)))
+        return float((h0 * q * q + h1 * (1 - q) ** 2).sum() / (h0.sum() + h1.sum()))
+
+    def mean_brier(a, b):
+        return sum(brier(a, b, *h) for h in hists) / len(hists)
+
+    best = min((mean_brier(a, b), a, b) for a in np.linspace(0.5, 6, 23) for b in np.linspace(-3, 3, 25))
+    o, a, b = best
+    da, db = 0.125, 0.125
+    while da > 1e-4:
+        moved = False
+        for sa, sb in ((da, 0), (-da, 0), (0, db), (0, -db)):
+            o2 = mean_brier(a + sa, b + sb)
+            if o2 < o:
+                o, a, b, moved = o2, a + sa, b + sb, True
+        if not moved:
+            da, db = da / 2, db / 2
+    return a, b, [brier(a, b, *h) for h in hists]
 
 
 def figure(dataset, out, dst, frames):
@@ -141,6 +198,7 @@ def main():
     lines += ["| dataset | " + " | ".join(algos) + " | riskseg F | riskseg AP | riskseg Brier | riskseg PWC/100 | riskseg fps |",
               "|---|" + "---|" * (len(algos) + 5)]
     results = {}
+    hists = {}
     for ds, label in DATASETS:
         path = os.path.join(args.shared, "data", ds)
         for name, sets in ABLATIONS:
@@ -162,6 +220,8 @@ def main():
                 figure(path, out, os.path.join(ROOT, "docs", "img", f"frames-{label}.png"), pick)
             if name == "BNN + spatial coherence (traditional)" and ds == "sbi-hallandmonitor":
                 ev["bag_recall"] = bag_recall(path, out)
+            if name == RAW:
+                hists[ds] = histograms(path, out)
             results[(ds, name)] = ev
             shutil.rmtree(out, ignore_errors=True)
         d = results[(ds, "default")]
@@ -185,6 +245,13 @@ def main():
     lines += ["", "### The abandoned bag (HallAndMonitor, recall on its pixels in the last 50 frames)", "",
               f"- conditional learning (default): {results[('sbi-hallandmonitor', 'default')]['bag_recall']:.3f}",
               f"- traditional learning: {results[('sbi-hallandmonitor', 'BNN + spatial coherence (traditional)')]['bag_recall']:.3f}", ""]
+    a, b, briers = fit_calibration([hists[ds] for ds, _ in DATASETS])
+    lines += ["### Calibration fit", "",
+              "Refitted on this run's raw maps (the row \"" + RAW + "\"), minimizing the mean of the "
+              "datasets' Brier scores: "
+              f"calibration_a = {a:.4f}, calibration_b = {b:.4f} (defaults: 2.9976, -0.0756); "
+              "Brier with the refitted map: "
+              + ", ".join(f"{l} {v:.5f}" for (_, l), v in zip(DATASETS, briers)) + ".", ""]
     doc = os.path.join(ROOT, "docs", "quality.md")
     text = open(doc).read()
     begin, end = "<!-- GENERATED BEGIN -->", "<!-- GENERATED END -->"

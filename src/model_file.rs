@@ -430,6 +430,16 @@ fn decode_params(text: &[u8]) -> Result<Params> {
             .set(name, value)
             .map_err(|e| corrupt(e.to_string()))?;
     }
+    // Files written before the output calibration existed lack its two
+    // names: their streams reported the raw p, so the map stays off.
+    for (name, off) in [("calibration_a", "1"), ("calibration_b", "0")] {
+        if let Some(i) = PARAM_NAMES.iter().position(|n| *n == name) {
+            if !seen[i] {
+                seen[i] = true;
+                params.set(name, off).map_err(|e| corrupt(e.to_string()))?;
+            }
+        }
+    }
     if let Some(i) = seen.iter().position(|s| !s) {
         return Err(corrupt(format!(
             "parameter `{}` is missing",

@@ -40,17 +40,18 @@ pub enum NewWeight {
 }
 
 /// All parameters of one stream. `Params::default()` gives the paper's
-/// values for β, w_init, k, k_max, w_stat, T0 and θ_replace's role, and
+/// values for w_init, k, k_max, w_stat, T0 and θ_replace's role, and
 /// values set by measurement on the shared CDnet-layout datasets for the
-/// rest (docs/quality.md): θ_act, w_spat, θ_edge, σ, c and `new_weight`.
+/// rest (docs/quality.md): β, θ_act, w_spat, θ_edge, θ_replace, σ, c,
+/// `new_weight` and the output calibration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
     /// Prototypes per pixel, k (1..=16). Paper: 10.
     pub k: u32,
-    /// Learning rate β in [0, 1]. Paper: 0.1.
+    /// Learning rate β in [0, 1]. Paper: 0.1; default 0.2.
     pub beta: f32,
     /// Activation threshold θ_act in (0, 1]: the net is active when its best
-    /// activation reaches it. Paper: 0.9; default 0.05 (with σ = 6 the paper's
+    /// activation reaches it. Paper: 0.9; default 0.02 (with σ = 6 the paper's
     /// 0.9 means within 2.8 levels, which camera noise always fails).
     pub theta_act: f32,
     /// Weight of a newly created prototype, w_init in [0, 1]. Paper: 0.1.
@@ -59,7 +60,7 @@ pub struct Params {
     pub k_max: u32,
     /// Weight of the statistical term, w_stat > 0. Paper: 0.8.
     pub w_stat: f32,
-    /// Weight of the spatial term, w_spat ≥ 0. Paper: 0.4; default 3.2.
+    /// Weight of the spatial term, w_spat ≥ 0. Paper: 0.4; default 12.8.
     pub w_spat: f32,
     /// Edge threshold θ_edge in [0, 1] on the normalized gradient G. Paper: 0.1; default 0.3.
     pub theta_edge: f32,
@@ -71,6 +72,7 @@ pub struct Params {
     /// Default 0.001: p(b) = 0.5 at 3.7σ from a confident prototype.
     pub novelty: f32,
     /// Replacement needs p(b) > θ_replace under conditional learning ([0, 1]).
+    /// Default 0.75.
     pub theta_replace: f32,
     /// Frames learned traditionally at the start of a stream.
     pub bootstrap_frames: u32,
@@ -82,28 +84,38 @@ pub struct Params {
     pub learning: Learning,
     /// Weight of prototypes created after the bootstrap.
     pub new_weight: NewWeight,
+    /// Calibration of the output (not in the paper; docs/quality.md):
+    /// p(obstacle) = sigmoid(a·logit(p) + b) of the annealed p = 1 − p(b),
+    /// with p clipped to [1e-4, 1 − 1e-4]. Slope a in (0, 100]; a = 1 with
+    /// b = 0 turns the map off (the raw p, unclipped). Fitted on the shared
+    /// datasets: 2.9976.
+    pub calibration_a: f32,
+    /// Offset b of the calibration map, in [−20, 20]. Fitted: −0.0756.
+    pub calibration_b: f32,
 }
 
 impl Default for Params {
     fn default() -> Self {
         Params {
             k: 10,
-            beta: 0.1,
-            theta_act: 0.05,
+            beta: 0.2,
+            theta_act: 0.02,
             w_init: 0.1,
             k_max: 20,
             w_stat: 0.8,
-            w_spat: 3.2,
+            w_spat: 12.8,
             theta_edge: 0.3,
             t0: 1.0,
             sigma: 6.0,
             novelty: 0.001,
-            theta_replace: 0.8,
+            theta_replace: 0.75,
             bootstrap_frames: 20,
             bootstrap_weight: 1.0,
             criterion: Criterion::LeastBackground,
             learning: Learning::Conditional,
             new_weight: NewWeight::Posterior,
+            calibration_a: 2.9976,
+            calibration_b: -0.0756,
         }
     }
 }
@@ -143,6 +155,8 @@ impl Params {
         in_range("novelty", self.novelty, 0.0, 1e6, true)?;
         in_range("theta_replace", self.theta_replace, 0.0, 1.0, false)?;
         in_range("bootstrap_weight", self.bootstrap_weight, 0.0, 1.0, false)?;
+        in_range("calibration_a", self.calibration_a, 0.0, 100.0, true)?;
+        in_range("calibration_b", self.calibration_b, -20.0, 20.0, false)?;
         Ok(())
     }
 
@@ -185,7 +199,7 @@ impl Params {
 }
 
 /// The names [`Params::set`] accepts, in declaration order.
-pub const PARAM_NAMES: [&str; 17] = [
+pub const PARAM_NAMES: [&str; 19] = [
     "k",
     "beta",
     "theta_act",
@@ -203,6 +217,8 @@ pub const PARAM_NAMES: [&str; 17] = [
     "criterion",
     "learning",
     "new_weight",
+    "calibration_a",
+    "calibration_b",
 ];
 
 fn parse_f32(field: &'static str, v: &str) -> Result<f32> {
@@ -238,6 +254,8 @@ impl Params {
             "theta_replace" => self.theta_replace = parse_f32("theta_replace", value)?,
             "bootstrap_frames" => self.bootstrap_frames = parse_u32("bootstrap_frames", value)?,
             "bootstrap_weight" => self.bootstrap_weight = parse_f32("bootstrap_weight", value)?,
+            "calibration_a" => self.calibration_a = parse_f32("calibration_a", value)?,
+            "calibration_b" => self.calibration_b = parse_f32("calibration_b", value)?,
             "criterion" => {
                 self.criterion = match value.trim() {
                     "least_background" => Criterion::LeastBackground,
@@ -320,6 +338,13 @@ impl Params {
                 }
                 .to_string(),
             ),
+            ("calibration_a", self.calibration_a.to_string()),
+            ("calibration_b", self.calibration_b.to_string()),
         ]
+    }
+
+    /// Whether the output calibration map is on (not a = 1 with b = 0).
+    pub fn calibrates(&self) -> bool {
+        !(self.calibration_a == 1.0 && self.calibration_b == 0.0)
     }
 }

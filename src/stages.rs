@@ -47,11 +47,15 @@ pub struct Push {
     pub step0: u32,
     /// Annealing steps of a dispatch.
     pub steps: u32,
+    /// Output calibration slope and offset (FLAG_CALIBRATE).
+    pub calibration_a: f32,
+    pub calibration_b: f32,
 }
 
 const FLAG_CONDITIONAL: u32 = 1;
 const FLAG_PAPER_EQ3: u32 = 2;
 const FLAG_POSTERIOR: u32 = 4;
+const FLAG_CALIBRATE: u32 = 8;
 
 impl Push {
     pub fn new(params: &Params, width: u32, height: u32, mode: FrameLearning) -> Self {
@@ -64,6 +68,9 @@ impl Push {
         }
         if params.criterion == Criterion::PaperEq3 {
             flags |= FLAG_PAPER_EQ3;
+        }
+        if params.calibrates() {
+            flags |= FLAG_CALIBRATE;
         }
         Push {
             width,
@@ -86,6 +93,8 @@ impl Push {
             inv_k_max: params.inv_k_max(),
             step0: 0,
             steps: 0,
+            calibration_a: params.calibration_a,
+            calibration_b: params.calibration_b,
         }
     }
 

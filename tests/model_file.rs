@@ -344,3 +344,19 @@ fn saves_are_atomic() {
     assert_no_validation_errors(&eng);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn files_without_calibration_decode_with_it_off() {
+    // Written before `calibration_a`/`calibration_b` existed (17 names).
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/model_file");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let bytes = std::fs::read(entry.unwrap().path()).unwrap();
+        let file = model_file::decode(&bytes).unwrap();
+        assert_eq!(file.params.calibration_a, 1.0);
+        assert_eq!(file.params.calibration_b, 0.0);
+        assert!(!file.params.calibrates());
+        n += 1;
+    }
+    assert!(n >= 1, "no seed model files");
+}

@@ -87,7 +87,7 @@ fn gpu_follows_reference_frame_by_frame() {
         let after = stream.model().unwrap();
 
         for (p, (g, pb)) in got.iter().zip(&want.pb).enumerate() {
-            let want_p = 1.0 - pb;
+            let want_p = reference::learn::output(*pb, &params);
             assert!(
                 (g - want_p).abs() <= 1e-4,
                 "frame {t} pixel {p}: GPU p(obstacle) {g} vs reference {want_p}"

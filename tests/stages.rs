@@ -98,6 +98,17 @@ fn random_params(rng: &mut Rng) -> Params {
         theta_replace: rng.unit(),
         w_init: rng.unit(),
         bootstrap_weight: rng.unit(),
+        // The calibration map on half the time.
+        calibration_a: if rng.below(2) == 0 {
+            1.0
+        } else {
+            0.5 + 4.0 * rng.unit()
+        },
+        calibration_b: if rng.below(2) == 0 {
+            0.0
+        } else {
+            2.0 * rng.unit() - 1.0
+        },
         criterion: if rng.below(2) == 0 {
             Criterion::LeastBackground
         } else {
@@ -316,10 +327,15 @@ fn learn_matches_reference() {
             let mode = learn::FrameLearning::for_frame(&params, frame_index);
             let before = model.clone();
             let want_out = learn::learn(&frame, &pb, &aux, &known, &mut model, &params, mode);
-            assert_eq!(
-                out, want_out,
-                "{w}x{h}: output p(obstacle) = 1 - p(b), KNOWN where masked"
-            );
+            if params.calibrates() {
+                // log and exp of the calibration map: within TOL.
+                assert_close(&format!("{w}x{h}: calibrated output"), &out, &want_out, TOL);
+            } else {
+                assert_eq!(
+                    out, want_out,
+                    "{w}x{h}: output p(obstacle) = 1 - p(b), KNOWN where masked"
+                );
+            }
             // Known pixels keep their model exactly.
             for p in (0..n).filter(|&p| edges::is_edge(&known, p)) {
                 for i in 0..params.k as usize {

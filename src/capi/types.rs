@@ -138,6 +138,10 @@ pub struct riskseg_params {
     pub learning: RawLearning,
     /// Weight of prototypes created after the bootstrap.
     pub new_weight: RawNewWeight,
+    /// Output calibration slope a in (0, 100] (1 with b = 0: off).
+    pub calibration_a: f32,
+    /// Output calibration offset b in [-20, 20].
+    pub calibration_b: f32,
 }
 
 impl riskseg_params {
@@ -172,6 +176,8 @@ impl riskseg_params {
                 NewWeight::Init => riskseg_new_weight::Init as c_int,
                 NewWeight::Posterior => riskseg_new_weight::Posterior as c_int,
             },
+            calibration_a: p.calibration_a,
+            calibration_b: p.calibration_b,
         }
     }
 
@@ -210,6 +216,8 @@ impl riskseg_params {
         p.theta_replace = self.theta_replace;
         p.bootstrap_frames = self.bootstrap_frames;
         p.bootstrap_weight = self.bootstrap_weight;
+        p.calibration_a = self.calibration_a;
+        p.calibration_b = self.calibration_b;
         Ok(p)
     }
 }

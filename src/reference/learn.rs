@@ -108,8 +108,23 @@ pub fn learn_pixel(
 /// Output value p(obstacle) of a known (masked) pixel.
 pub const KNOWN: f32 = -1.0;
 
+/// Clip of the calibration map's logit, off 0 and 1.
+pub const CALIB_CLIP: f32 = 1e-4;
+
+/// The output p(obstacle) from the final p(b): p = 1 − p(b), then, when
+/// `params.calibrates()`, sigmoid(a·logit(clip(p)) + b) (docs/quality.md).
+pub fn output(pb: f32, params: &Params) -> f32 {
+    let p = 1.0 - pb;
+    if !params.calibrates() {
+        return p;
+    }
+    let q = p.clamp(CALIB_CLIP, 1.0 - CALIB_CLIP);
+    let z = params.calibration_a * (q / (1.0 - q)).ln() + params.calibration_b;
+    1.0 / (1.0 + (-z).exp())
+}
+
 /// Learns every pixel not marked in `known` (mask bits) and returns the
-/// output map: p(obstacle) = 1 − p(b), or [`KNOWN`] for known pixels, whose
+/// output map: [`output`] of p(b), or [`KNOWN`] for known pixels, whose
 /// model is left untouched.
 pub fn learn(
     frame: &[u32],
@@ -126,7 +141,7 @@ pub fn learn(
                 KNOWN
             } else {
                 learn_pixel(frame[p], pb[p], aux[p], model, p, params, mode);
-                1.0 - pb[p]
+                output(pb[p], params)
             }
         })
         .collect()

@@ -10,7 +10,7 @@ use crate::vk::command::dispatch_size;
 /// Storage-buffer bindings of the shared set layout (glsl/common.glsl).
 pub const BINDINGS: u32 = 9;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
-pub const PUSH_SIZE: u32 = 80;
+pub const PUSH_SIZE: u32 = 88;
 
 /// Steps and tile side of glsl/anneal_tiles.comp (`TILE_STEPS`, `TILE`).
 pub const TILE_STEPS: u32 = 4;
