@@ -12,13 +12,16 @@ import os
 import sys
 
 
-def stage_bytes(k, k_max):
-    """Fewest device bytes per pixel each stage moves (docs/performance.md)."""
+def stage_bytes(k, k_max, steps=4):
+    """Fewest device bytes per pixel each stage moves (docs/performance.md);
+    annealing runs `steps` steps per dispatch (riskseg bench's
+    anneal_steps_per_dispatch)."""
+    dispatches = -(-k_max // steps)
     return {
         "upload": 4 + 4 + 1 / 8 + 1 / 8,
         "edges": 4 + 1 / 8,
         "classify": 4 + 4 * k + 4 * k + 4 + 1,
-        "anneal": k_max * (4 + 4 + 1 / 8 + 1 / 8 + 4),
+        "anneal": dispatches * (4 + 4 + 1 / 8 + 1 / 8 + 4),
         "learn": 4 + 1 + 1 / 8 + 4 * k + 4 * k + 4 * k + 4,
         "readback": 4 + 4,
     }
@@ -98,7 +101,7 @@ def main():
         if not g:
             continue
         npix = r["width"] * r["height"]
-        b = stage_bytes(r["k"], r["k_max"])
+        b = stage_bytes(r["k"], r["k_max"], r.get("anneal_steps_per_dispatch", 4))
         cells = []
         for s in stages[:-1]:
             floor = b[s] * npix / (bw * 1e9) * 1e3

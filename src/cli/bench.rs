@@ -182,8 +182,16 @@ impl SizeResult {
     }
 
     /// The JSON object of this size.
-    pub fn json(&self, device: &str, params: &Params, input: &str) -> serde_json::Value {
+    pub fn json(
+        &self,
+        device: &str,
+        params: &Params,
+        input: &str,
+        kernel: riskseg::AnnealKernel,
+    ) -> serde_json::Value {
         json!({
+            "anneal_kernel": kernel_name(kernel),
+            "anneal_steps_per_dispatch": kernel.steps(),
             "size": self.size(),
             "width": self.width,
             "height": self.height,
@@ -420,6 +428,14 @@ fn measure(
     })
 }
 
+/// "tiles" or "rows".
+fn kernel_name(k: riskseg::AnnealKernel) -> &'static str {
+    match k {
+        riskseg::AnnealKernel::Tiles => "tiles",
+        riskseg::AnnealKernel::Rows { .. } => "rows",
+    }
+}
+
 /// The text table.
 pub fn table(results: &[SizeResult]) -> String {
     let mut s = format!(
@@ -549,14 +565,15 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
     if opts.json {
         let all: Vec<serde_json::Value> = results
             .iter()
-            .map(|r| r.json(&device, &params, &input))
+            .map(|r| r.json(&device, &params, &input, engine.anneal_kernel()))
             .collect();
         println!("{}", serde_json::Value::Array(all));
     } else {
         println!(
-            "riskseg bench on {device} ({}subgroups), k={}, k_max={}, frames: {input}; \
-             GPU ms are per-frame medians, fps end to end (all streams)",
+            "riskseg bench on {device} ({}subgroups, {} annealing kernel), k={}, k_max={}, \
+             frames: {input}; GPU ms are per-frame medians, fps end to end (all streams)",
             if engine.uses_subgroups() { "" } else { "no " },
+            kernel_name(engine.anneal_kernel()),
             params.k,
             params.k_max
         );
