@@ -241,6 +241,19 @@ impl Stream {
         if npix.div_ceil(wg) > max_groups {
             return Err(bad("more pixels than one dispatch can cover".into()));
         }
+        let limits = &ctx.limits.max_compute_work_group_count;
+        let groups = ctx.pipelines.anneal_kernel.groups(
+            width,
+            height,
+            ctx.pipelines.workgroup,
+            limits[0],
+        );
+        if groups.iter().zip(limits).any(|(g, max)| g > max) {
+            return Err(bad(format!(
+                "the annealing dispatch needs {groups:?} workgroups, over the device's \
+                 maxComputeWorkGroupCount of {limits:?}"
+            )));
+        }
 
         let mut s = Stream {
             ctx: ctx.clone(),
