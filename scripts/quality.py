@@ -40,6 +40,7 @@ ABLATIONS = [
     ("BNN alone + conditional learning (k_max=0)", ["k_max=0"]),
     ("paper's spatial weights (w_spat=0.4, theta_edge=0.1)", ["w_spat=0.4", "theta_edge=0.1"]),
     ("previous spatial weight (w_spat=3.2)", ["w_spat=3.2"]),
+    ("w_spat=12.8", ["w_spat=12.8"]),
     ("theta_edge=0.45", ["theta_edge=0.45"]),
     ("beta=0.1 (paper)", ["beta=0.1"]),
     ("sigma=12.7", ["sigma=12.7"]),
@@ -56,7 +57,7 @@ ABLATIONS = [
     ("t0=0.5 (cooler schedule)", ["t0=0.5"]),
 ]
 QUICK = {"default", RAW, "BNN alone (k_max=0, traditional)", "BNN + spatial coherence (traditional)",
-         "theta_replace=0.65"}
+         "theta_replace=0.65", "w_spat=12.8"}
 
 
 def sh(cmd, **kw):
@@ -249,7 +250,7 @@ def main():
     lines += ["### Calibration fit", "",
               "Refitted on this run's raw maps (the row \"" + RAW + "\"), minimizing the mean of the "
               "datasets' Brier scores: "
-              f"calibration_a = {a:.4f}, calibration_b = {b:.4f} (defaults: 2.9976, -0.0756); "
+              f"calibration_a = {a:.4f}, calibration_b = {b:.4f} (defaults: 3.1251, 0.0094); "
               "Brier with the refitted map: "
               + ", ".join(f"{l} {v:.5f}" for (_, l), v in zip(DATASETS, briers)) + ".", ""]
     doc = os.path.join(ROOT, "docs", "quality.md")

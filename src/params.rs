@@ -60,7 +60,7 @@ pub struct Params {
     pub k_max: u32,
     /// Weight of the statistical term, w_stat > 0. Paper: 0.8.
     pub w_stat: f32,
-    /// Weight of the spatial term, w_spat ≥ 0. Paper: 0.4; default 12.8.
+    /// Weight of the spatial term, w_spat ≥ 0. Paper: 0.4; default 25.6.
     pub w_spat: f32,
     /// Edge threshold θ_edge in [0, 1] on the normalized gradient G. Paper: 0.1; default 0.3.
     pub theta_edge: f32,
@@ -88,9 +88,9 @@ pub struct Params {
     /// p(obstacle) = sigmoid(a·logit(p) + b) of the annealed p = 1 − p(b),
     /// with p clipped to [1e-4, 1 − 1e-4]. Slope a in (0, 100]; a = 1 with
     /// b = 0 turns the map off (the raw p, unclipped). Fitted on the shared
-    /// datasets: 2.9976.
+    /// datasets: 3.1251.
     pub calibration_a: f32,
-    /// Offset b of the calibration map, in [−20, 20]. Fitted: −0.0756.
+    /// Offset b of the calibration map, in [−20, 20]. Fitted: 0.0094.
     pub calibration_b: f32,
 }
 
@@ -103,7 +103,7 @@ impl Default for Params {
             w_init: 0.1,
             k_max: 20,
             w_stat: 0.8,
-            w_spat: 12.8,
+            w_spat: 25.6,
             theta_edge: 0.3,
             t0: 1.0,
             sigma: 6.0,
@@ -114,8 +114,8 @@ impl Default for Params {
             criterion: Criterion::LeastBackground,
             learning: Learning::Conditional,
             new_weight: NewWeight::Posterior,
-            calibration_a: 2.9976,
-            calibration_b: -0.0756,
+            calibration_a: 3.1251,
+            calibration_b: 0.0094,
         }
     }
 }

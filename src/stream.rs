@@ -242,12 +242,10 @@ impl Stream {
             return Err(bad("more pixels than one dispatch can cover".into()));
         }
         let limits = &ctx.limits.max_compute_work_group_count;
-        let groups = ctx.pipelines.anneal_kernel.groups(
-            width,
-            height,
-            ctx.pipelines.workgroup,
-            limits[0],
-        );
+        let groups =
+            ctx.pipelines
+                .anneal_kernel
+                .groups(width, height, ctx.pipelines.workgroup, limits[0]);
         if groups.iter().zip(limits).any(|(g, max)| g > max) {
             return Err(bad(format!(
                 "the annealing dispatch needs {groups:?} workgroups, over the device's \
