@@ -84,15 +84,8 @@ struct RunArgs {
     /// Enable the Vulkan validation layer (with synchronization validation).
     #[arg(long)]
     validation: bool,
-    /// Device index or part of its name (see `riskseg devices`).
-    #[arg(long, value_name = "N|NAME")]
-    device: Option<String>,
-    /// Never use subgroup operations (the portable annealing path).
-    #[arg(long)]
-    no_subgroups: bool,
-    /// Annealing kernel: auto (tiles on CPU devices, rows on GPUs), tiles or rows.
-    #[arg(long, value_enum, default_value_t = AnnealArg::Auto)]
-    anneal: AnnealArg,
+    #[command(flatten)]
+    engine: EngineArgs,
     /// One camera of a batch run, instead of INPUT: a frame folder or CDnet
     /// dataset; its outputs go to OUT/NAME, NAME being the folder's own name
     /// unless given. Repeatable: the cameras are processed together, one
@@ -144,15 +137,8 @@ struct BenchArgs {
     /// Set one parameter (after --config); repeatable.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
-    /// Device index or part of its name (see `riskseg devices`).
-    #[arg(long, value_name = "N|NAME")]
-    device: Option<String>,
-    /// Never use subgroup operations (the portable annealing path).
-    #[arg(long)]
-    no_subgroups: bool,
-    /// Annealing kernel: auto (tiles on CPU devices, rows on GPUs), tiles or rows.
-    #[arg(long, value_enum, default_value_t = AnnealArg::Auto)]
-    anneal: AnnealArg,
+    #[command(flatten)]
+    engine: EngineArgs,
 }
 
 #[derive(Args)]
@@ -189,9 +175,7 @@ fn main() -> ExitCode {
             sets: a.set,
             quiet: a.quiet,
             validation: a.validation,
-            device: a.device,
-            no_subgroups: a.no_subgroups,
-            anneal: a.anneal.into(),
+            engine: a.engine.into(),
             cameras: a.cameras,
             load_model: a.load_model,
             save_model: a.save_model,
@@ -216,9 +200,7 @@ fn main() -> ExitCode {
             plot: a.plot,
             config: a.config,
             sets: a.set,
-            device: a.device,
-            no_subgroups: a.no_subgroups,
-            anneal: a.anneal.into(),
+            engine: a.engine.into(),
         })
         .map(|()| true),
         Command::Devices { json } => cli::devices::cmd_devices(json).map(|()| true),
@@ -229,6 +211,30 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("riskseg: error: {e}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// `--device`, `--no-subgroups` and `--anneal`, shared by `run` and `bench`.
+#[derive(Args)]
+struct EngineArgs {
+    /// Device index or part of its name (see `riskseg devices`).
+    #[arg(long, value_name = "N|NAME")]
+    device: Option<String>,
+    /// Never use subgroup operations (the portable annealing path).
+    #[arg(long)]
+    no_subgroups: bool,
+    /// Annealing kernel: auto (tiles on CPU devices, rows on GPUs), tiles or rows.
+    #[arg(long, value_enum, default_value_t = AnnealArg::Auto)]
+    anneal: AnnealArg,
+}
+
+impl From<EngineArgs> for cli::run::EngineOptions {
+    fn from(a: EngineArgs) -> Self {
+        cli::run::EngineOptions {
+            device: a.device,
+            no_subgroups: a.no_subgroups,
+            anneal: a.anneal.into(),
         }
     }
 }

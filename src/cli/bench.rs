@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use image::imageops::{self, FilterType};
 use image::RgbImage;
-use riskseg::{BatchItem, Engine, EngineConfig, FrameInput, Params, Stream, Timings};
+use riskseg::{BatchItem, Engine, FrameInput, Params, Stream, Timings};
 use serde_json::json;
 
 use super::frames::{self, Frame};
@@ -53,12 +53,8 @@ pub struct BenchOptions {
     pub config: Option<PathBuf>,
     /// `NAME=VALUE` overrides.
     pub sets: Vec<String>,
-    /// `N` or part of a device name.
-    pub device: Option<String>,
-    /// Never use subgroup operations.
-    pub no_subgroups: bool,
-    /// Which annealing kernel.
-    pub anneal: riskseg::AnnealChoice,
+    /// Device and kernel choice.
+    pub engine: super::run::EngineOptions,
 }
 
 /// Parses `WxH` (also `WXH`), both at least 1.
@@ -517,13 +513,7 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
             }
         }
     };
-    let engine = Engine::new(&EngineConfig {
-        device: super::run::parse_device(opts.device.as_deref()),
-        validation: false,
-        sync_validation: false,
-        disable_subgroups: opts.no_subgroups,
-        anneal: opts.anneal,
-    })?;
+    let engine = Engine::new(&opts.engine.config(false))?;
     let device = engine.device_info().name.clone();
     let chatty = !opts.json && std::io::stderr().is_terminal();
     let warmup = opts.warmup.unwrap_or(3);

@@ -54,12 +54,8 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Vulkan validation layer.
     pub validation: bool,
-    /// `N` or part of a device name.
-    pub device: Option<String>,
-    /// Never use subgroup operations.
-    pub no_subgroups: bool,
-    /// Which annealing kernel.
-    pub anneal: riskseg::AnnealChoice,
+    /// Device and kernel choice.
+    pub engine: EngineOptions,
     /// `--load-model` values: `FILE`, or `NAME=FILE` per camera.
     pub load_model: Vec<String>,
     /// `--save-model` values: `FILE`, or `NAME=FILE` per camera.
@@ -69,6 +65,32 @@ pub struct RunOptions {
 }
 
 /// `--device N|NAME`.
+/// The engine choices `run` and `bench` share (`--device`,
+/// `--no-subgroups`, `--anneal`).
+#[derive(Clone, Debug, Default)]
+pub struct EngineOptions {
+    /// `N` or part of a device name.
+    pub device: Option<String>,
+    /// Never use subgroup operations.
+    pub no_subgroups: bool,
+    /// Which annealing kernel.
+    pub anneal: riskseg::AnnealChoice,
+}
+
+impl EngineOptions {
+    /// The engine configuration, with validation (and synchronization
+    /// validation) on or off.
+    pub fn config(&self, validation: bool) -> EngineConfig {
+        EngineConfig {
+            device: parse_device(self.device.as_deref()),
+            validation,
+            sync_validation: validation,
+            disable_subgroups: self.no_subgroups,
+            anneal: self.anneal,
+        }
+    }
+}
+
 pub fn parse_device(s: Option<&str>) -> DeviceSelector {
     match s {
         None => DeviceSelector::Auto,
@@ -462,13 +484,7 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
     let total: usize = cams.iter().map(|c| c.set.frames.len()).sum();
 
     let t_engine = Instant::now();
-    let engine = Engine::new(&EngineConfig {
-        device: parse_device(opts.device.as_deref()),
-        validation: opts.validation,
-        sync_validation: opts.validation,
-        disable_subgroups: opts.no_subgroups,
-        anneal: opts.anneal,
-    })?;
+    let engine = Engine::new(&opts.engine.config(opts.validation))?;
     for cam in &mut cams {
         let mut stream = engine
             .create_stream(cam.width, cam.height, &cam.params)
