@@ -7,10 +7,12 @@
 // column x0 - HALO + lane and the R = ROWS + 2 HALO rows y0 - HALO .. of
 // it, kept in registers for all steps. Up and down neighbors are then
 // registers; left and right ones come from the neighbor lanes through
-// shared memory (or a subgroup shuffle). The outermost row and column of
-// the block are never updated, so after n steps only cells at least n from
-// the block's border are exact; with n <= HALO that includes the core
-// (ROWS rows by WG - 2 HALO columns), the only cells written out.
+// shared memory (or a subgroup shuffle). The block's outermost rows are
+// never updated and its outermost lanes read zero padding for their
+// missing neighbor, so wrong values enter only at the border and move in
+// one pixel per step: after n steps the cells at least n from the border
+// are exact; with n <= HALO that includes the core (ROWS rows by
+// WG - 2 HALO columns), the only cells written out.
 #include "common.glsl"
 
 layout(constant_id = 1) const uint ROWS = 16u;

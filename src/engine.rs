@@ -281,14 +281,15 @@ impl Engine {
                 });
             }
         };
-        let kernel = anneal_kernel(&caps, caps.info.subgroup_size.clamp(1, 128), anneal);
+        // Workgroups a multiple of the subgroup size, so that no subgroup
+        // is partial.
+        let sg = caps.info.subgroup_size.clamp(1, 128);
+        let workgroup = 64u32.div_ceil(sg) * sg;
+        let kernel = anneal_kernel(&caps, sg, anneal);
         // Only the rows kernel has a subgroup variant.
         let use_subgroup = caps.subgroup_shuffle
             && !disable_subgroups
             && matches!(kernel, AnnealKernel::Rows { .. });
-        // A multiple of the subgroup size, so that no subgroup is partial.
-        let sg = caps.info.subgroup_size.clamp(1, 128);
-        let workgroup = 64u32.div_ceil(sg) * sg;
         let pipelines = match Pipelines::new(&device, workgroup, kernel, use_subgroup) {
             Ok(p) => p,
             Err(e) => {
