@@ -57,7 +57,7 @@ ABLATIONS = [
     ("t0=0.5 (cooler schedule)", ["t0=0.5"]),
 ]
 QUICK = {"default", RAW, "BNN alone (k_max=0, traditional)", "BNN + spatial coherence (traditional)",
-         "theta_replace=0.65", "w_spat=12.8"}
+         "theta_replace=0.65", "theta_replace=0.8", "w_spat=12.8"}
 
 
 def sh(cmd, **kw):
@@ -219,7 +219,7 @@ def main():
                 first, last = map(int, open(os.path.join(path, "temporalROI.txt")).read().split()[:2])
                 pick = [first + (last - first) * i // 4 for i in (1, 2, 3)]
                 figure(path, out, os.path.join(ROOT, "docs", "img", f"frames-{label}.png"), pick)
-            if name == "BNN + spatial coherence (traditional)" and ds == "sbi-hallandmonitor":
+            if ds == "sbi-hallandmonitor":
                 ev["bag_recall"] = bag_recall(path, out)
             if name == RAW:
                 hists[ds] = histograms(path, out)
@@ -233,8 +233,8 @@ def main():
         f"{label}: " + ", ".join(f"{a} {float(v['pwc']) / 100:.4f}" for a, v in sorted(peers[ds].items()) if "pwc" in v)
         for ds, label in DATASETS), ""]
     lines += ["### Ablation (each row changes one thing against the default)", "",
-              "| variant | " + " | ".join(f"{l} F | {l} AP | {l} Brier" for _, l in DATASETS) + " |",
-              "|---|" + "---|" * (3 * len(DATASETS))]
+              "| variant | " + " | ".join(f"{l} F | {l} AP | {l} Brier" for _, l in DATASETS) + " | bag recall |",
+              "|---|" + "---|" * (3 * len(DATASETS) + 1)]
     for name, _ in ABLATIONS:
         if args.quick and name not in QUICK:
             continue
@@ -242,6 +242,7 @@ def main():
         for ds, _ in DATASETS:
             r = results[(ds, name)]
             cells += [f"{r['f_measure']:.4f}", f"{r['average_precision']:.4f}", f"{r['brier']:.4f}"]
+        cells.append(f"{results[('sbi-hallandmonitor', name)]['bag_recall']:.3f}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += ["", "### The abandoned bag (HallAndMonitor, recall on its pixels in the last 50 frames)", "",
               f"- conditional learning (default): {results[('sbi-hallandmonitor', 'default')]['bag_recall']:.3f}",
