@@ -47,17 +47,23 @@ ABLATIONS = [
     ("sigma=4", ["sigma=4"]),
     ("novelty c=0.1", ["novelty=0.1"]),
     ("theta_act=0.9 (paper)", ["theta_act=0.9"]),
-    ("theta_act=0.05", ["theta_act=0.05"]),
+    ("theta_act=0.02 (previous default)", ["theta_act=0.02"]),
     ("new_weight=w_init (paper)", ["new_weight=w_init"]),
-    ("criterion=paper_eq3", ["criterion=paper_eq3"]),
+    ("criterion=least_background (previous default)", ["criterion=least_background"]),
     ("theta_replace=0.65", ["theta_replace=0.65"]),
     ("theta_replace=0.8", ["theta_replace=0.8"]),
+    ("bootstrap_frames=20 (previous default)", ["bootstrap_frames=20"]),
+    ("bootstrap_frames=23", ["bootstrap_frames=23"]),
+    ("bootstrap_frames=27", ["bootstrap_frames=27"]),
+    ("bootstrap_frames=30", ["bootstrap_frames=30"]),
     ("bootstrap_frames=50", ["bootstrap_frames=50"]),
     ("bootstrap_frames=1", ["bootstrap_frames=1"]),
     ("t0=0.5 (cooler schedule)", ["t0=0.5"]),
 ]
 QUICK = {"default", RAW, "BNN alone (k_max=0, traditional)", "BNN + spatial coherence (traditional)",
-         "theta_replace=0.65", "theta_replace=0.8", "w_spat=12.8"}
+         "theta_replace=0.65", "theta_replace=0.8", "w_spat=12.8",
+         "bootstrap_frames=20 (previous default)", "bootstrap_frames=27",
+         "theta_act=0.02 (previous default)", "criterion=least_background (previous default)"}
 
 
 def sh(cmd, **kw):
@@ -212,6 +218,7 @@ def main():
                 os.makedirs(os.path.dirname(plot), exist_ok=True)
             ev = riskseg_eval(path, out, plot)
             ev["fps"] = summ["end_to_end"]["fps"]
+            ev["params"] = summ["params"]
             if name == "default":
                 ev["reliability"] = ev.get("reliability")
                 if ds == "sbi-hallandmonitor":
@@ -248,10 +255,12 @@ def main():
               f"- conditional learning (default): {results[('sbi-hallandmonitor', 'default')]['bag_recall']:.3f}",
               f"- traditional learning: {results[('sbi-hallandmonitor', 'BNN + spatial coherence (traditional)')]['bag_recall']:.3f}", ""]
     a, b, briers = fit_calibration([hists[ds] for ds, _ in DATASETS])
+    dp = results[(DATASETS[0][0], "default")]["params"]
     lines += ["### Calibration fit", "",
               "Refitted on this run's raw maps (the row \"" + RAW + "\"), minimizing the mean of the "
               "datasets' Brier scores: "
-              f"calibration_a = {a:.4f}, calibration_b = {b:.4f} (defaults: 3.1251, 0.0094); "
+              f"calibration_a = {a:.4f}, calibration_b = {b:.4f} "
+              f"(defaults: {dp['calibration_a']}, {dp['calibration_b']}); "
               "Brier with the refitted map: "
               + ", ".join(f"{l} {v:.5f}" for (_, l), v in zip(DATASETS, briers)) + ".", ""]
     doc = os.path.join(ROOT, "docs", "quality.md")

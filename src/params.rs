@@ -40,10 +40,11 @@ pub enum NewWeight {
 }
 
 /// All parameters of one stream. `Params::default()` gives the paper's
-/// values for w_init, k, k_max, w_stat, T0 and θ_replace's role, and
+/// values for w_init, k, k_max, w_stat, T0, the eviction criterion and
+/// θ_replace's role, and
 /// values set by measurement on the shared CDnet-layout datasets for the
 /// rest (docs/quality.md): β, θ_act, w_spat, θ_edge, θ_replace, σ, c,
-/// `new_weight` and the output calibration.
+/// `bootstrap_frames`, `new_weight` and the output calibration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
     /// Prototypes per pixel, k (1..=16). Paper: 10.
@@ -51,7 +52,7 @@ pub struct Params {
     /// Learning rate β in [0, 1]. Paper: 0.1; default 0.2.
     pub beta: f32,
     /// Activation threshold θ_act in (0, 1]: the net is active when its best
-    /// activation reaches it. Paper: 0.9; default 0.02 (with σ = 6 the paper's
+    /// activation reaches it. Paper: 0.9; default 0.05 (with σ = 6 the paper's
     /// 0.9 means within 2.8 levels, which camera noise always fails).
     pub theta_act: f32,
     /// Weight of a newly created prototype, w_init in [0, 1]. Paper: 0.1.
@@ -74,7 +75,9 @@ pub struct Params {
     /// Replacement needs p(b) > θ_replace under conditional learning ([0, 1]).
     /// Default 0.75.
     pub theta_replace: f32,
-    /// Frames learned traditionally at the start of a stream.
+    /// Frames learned traditionally at the start of a stream. Default 25
+    /// (docs/quality.md: 20 left a ghost on highway, 27 learned a passer-by
+    /// on HallAndMonitor).
     pub bootstrap_frames: u32,
     /// Weight of prototypes created during bootstrap, in [0, 1].
     pub bootstrap_weight: f32,
@@ -88,9 +91,9 @@ pub struct Params {
     /// p(obstacle) = sigmoid(a·logit(p) + b) of the annealed p = 1 − p(b),
     /// with p clipped to [1e-4, 1 − 1e-4]. Slope a in (0, 100]; a = 1 with
     /// b = 0 turns the map off (the raw p, unclipped). Fitted on the shared
-    /// datasets: 3.1251.
+    /// datasets: 3.4049.
     pub calibration_a: f32,
-    /// Offset b of the calibration map, in [−20, 20]. Fitted: 0.0094.
+    /// Offset b of the calibration map, in [−20, 20]. Fitted: 0.0959.
     pub calibration_b: f32,
 }
 
@@ -99,7 +102,7 @@ impl Default for Params {
         Params {
             k: 10,
             beta: 0.2,
-            theta_act: 0.02,
+            theta_act: 0.05,
             w_init: 0.1,
             k_max: 20,
             w_stat: 0.8,
@@ -109,13 +112,13 @@ impl Default for Params {
             sigma: 6.0,
             novelty: 0.001,
             theta_replace: 0.75,
-            bootstrap_frames: 20,
+            bootstrap_frames: 25,
             bootstrap_weight: 1.0,
-            criterion: Criterion::LeastBackground,
+            criterion: Criterion::PaperEq3,
             learning: Learning::Conditional,
             new_weight: NewWeight::Posterior,
-            calibration_a: 3.1251,
-            calibration_b: 0.0094,
+            calibration_a: 3.4049,
+            calibration_b: 0.0959,
         }
     }
 }
