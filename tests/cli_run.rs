@@ -223,7 +223,7 @@ fn sample_run_without_input_prints_its_f_measure() {
     let f = s["sample_score"]["metrics"]["f_measure"].as_f64().unwrap();
     assert!(line.contains(&format!("F-measure {f:.4}")), "{line}");
     // Quality regression floor on the committed excerpt: the defaults
-    // score about 0.82 here (docs/quality.md has the full sequences).
+    // score about 0.81 here (docs/quality.md has the full sequences).
     assert!(f > 0.78 && f <= 1.0, "sample F-measure {f}");
     // The same number as `riskseg eval` on the outputs.
     let e = run(&[

@@ -130,7 +130,7 @@ static void check_static(void) {
     OK(riskseg_params_default(&params));
     CHECK(params.struct_size == sizeof params && params.version == RISKSEG_PARAMS_VERSION);
     CHECK(params.k >= 1 && params.k <= 16 && params.beta >= 0.0f && params.beta <= 1.0f);
-    CHECK(params.criterion == RISKSEG_CRITERION_LEAST_BACKGROUND);
+    CHECK(params.criterion == RISKSEG_CRITERION_PAPER_EQ3);
     CHECK(params.learning == RISKSEG_LEARNING_CONDITIONAL);
     CHECK(params.new_weight == RISKSEG_NEW_WEIGHT_INIT ||
           params.new_weight == RISKSEG_NEW_WEIGHT_POSTERIOR);
