@@ -60,6 +60,15 @@ ABLATIONS = [
     ("bootstrap_frames=1", ["bootstrap_frames=1"]),
     ("t0=0.5 (cooler schedule)", ["t0=0.5"]),
 ]
+# Rows the shaders do not offer, run by the CPU reference pipeline
+# (examples/reference_run.rs); its 4-neighborhood row is the shaders' twin
+# and must score as the default row does. Not in --quick (minutes each).
+REF_BIN = os.path.join(ROOT, "target", "release", "examples", "reference_run")
+REFERENCE_ROWS = {
+    "4-neighborhood, CPU reference (the default's twin)": ["neighborhood=4"],
+    "8-neighborhood (diagonals coupled by the same rule), CPU reference": ["neighborhood=8"],
+}
+ABLATIONS += list(REFERENCE_ROWS.items())
 QUICK = {"default", RAW, "BNN alone (k_max=0, traditional)", "BNN + spatial coherence (traditional)",
          "theta_replace=0.65", "theta_replace=0.8", "w_spat=12.8",
          "bootstrap_frames=20 (previous default)", "bootstrap_frames=27",
@@ -189,6 +198,8 @@ def main():
     args = ap.parse_args()
     if not os.environ.get("RISKSEG_BIN"):
         sh(["cargo", "build", "--release", "--bin", "riskseg"], cwd=ROOT)
+    if not args.quick:
+        sh(["cargo", "build", "--release", "--example", "reference_run"], cwd=ROOT)
     tmp = tempfile.mkdtemp(prefix="riskseg-quality-")
     lines = [f"Measured {datetime.date.today()} on {os.cpu_count()} cores, "
              f"device: {json.loads(sh([BIN, 'devices', '--json']))['devices'][0]['name']}; "
@@ -212,13 +223,18 @@ def main():
             if args.quick and name not in QUICK:
                 continue
             out = os.path.join(tmp, ds, re.sub(r"\W+", "_", name))
-            summ = riskseg_run(path, out, sets)
+            if name in REFERENCE_ROWS:
+                os.makedirs(out, exist_ok=True)
+                sh([REF_BIN, path, out] + sets)
+                summ = None
+            else:
+                summ = riskseg_run(path, out, sets)
             plot = os.path.join(ROOT, "docs", "img", f"reliability-{label}.png") if name == "default" else None
             if plot:
                 os.makedirs(os.path.dirname(plot), exist_ok=True)
             ev = riskseg_eval(path, out, plot)
-            ev["fps"] = summ["end_to_end"]["fps"]
-            ev["params"] = summ["params"]
+            ev["fps"] = summ["end_to_end"]["fps"] if summ else None
+            ev["params"] = summ["params"] if summ else None
             if name == "default":
                 ev["reliability"] = ev.get("reliability")
                 if ds == "sbi-hallandmonitor":
