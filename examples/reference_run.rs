@@ -89,17 +89,20 @@ fn main() -> Res<()> {
     params.validate()?;
     let out = PathBuf::from(out);
     std::fs::create_dir_all(&out)?;
-    let mut inputs: Vec<PathBuf> = std::fs::read_dir(Path::new(dataset).join("input"))?
+    let mut inputs: Vec<(u64, PathBuf)> = std::fs::read_dir(Path::new(dataset).join("input"))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| frame_number(p).is_some())
+        .filter_map(|p| Some((frame_number(&p)?, p)))
         .collect();
-    inputs.sort_by_key(|p| frame_number(p));
-    let mut model: Option<(usize, usize, Model)> = None;
-    for (index, input) in inputs.iter().enumerate() {
+    inputs.sort();
+    // Size, model and the (empty) known mask, made at the first frame.
+    let mut state: Option<(usize, usize, Model, Vec<u32>)> = None;
+    for (index, (n, input)) in inputs.iter().enumerate() {
         let img = image::open(input)?.to_rgb8();
         let (w, h) = (img.width() as usize, img.height() as usize);
-        let (mw, mh, m) =
-            model.get_or_insert_with(|| (w, h, Model::empty(w * h, params.k as usize)));
+        let (mw, mh, m, known) = state.get_or_insert_with(|| {
+            let model = Model::empty(w * h, params.k as usize);
+            (w, h, model, anneal::no_mask(w * h))
+        });
         if (*mw, *mh) != (w, h) {
             return Err(format!(
                 "{}: {w}x{h}, the first frame was {mw}x{mh}",
@@ -108,7 +111,6 @@ fn main() -> Res<()> {
             .into());
         }
         let frame = pack_rgb(img.as_raw());
-        let known = anneal::no_mask(w * h);
         let bits = edges::edge_bits(&frame, w, h, params.edge_threshold());
         let (stat, aux) = bnn::classify(&frame, m, &params);
         let pb = if eight {
@@ -118,11 +120,10 @@ fn main() -> Res<()> {
             }
             s
         } else {
-            anneal::anneal(&stat, &bits, &known, w, h, &params)
+            anneal::anneal(&stat, &bits, known, w, h, &params)
         };
         let mode = learn::FrameLearning::for_frame(&params, index as u64);
-        let p = learn::learn(&frame, &pb, &aux, &known, m, &params, mode);
-        let n = frame_number(input).ok_or("frame number")?;
+        let p = learn::learn(&frame, &pb, &aux, known, m, &params, mode);
         let prob: Vec<u16> = p
             .iter()
             .map(|&q| (q.clamp(0.0, 1.0) * 65535.0).round() as u16)

@@ -236,9 +236,6 @@ def main():
             ev["fps"] = summ["end_to_end"]["fps"] if summ else None
             ev["params"] = summ["params"] if summ else None
             if name == "default":
-                ev["reliability"] = ev.get("reliability")
-                if ds == "sbi-hallandmonitor":
-                    ev["bag_recall"] = bag_recall(path, out)
                 first, last = map(int, open(os.path.join(path, "temporalROI.txt")).read().split()[:2])
                 pick = [first + (last - first) * i // 4 for i in (1, 2, 3)]
                 figure(path, out, os.path.join(ROOT, "docs", "img", f"frames-{label}.png"), pick)
