@@ -69,10 +69,10 @@ void main() {
         cb[r] = 0.0;
         if (col_in && y >= 0 && y < int(pc.height)) {
             uint p = uint(y) * pc.width + uint(x);
-            s[r] = src[p];
+            s[r] = load_src(p);
             cp[r] = coupling(uint(x), uint(y), p);
             float den = pc.w_stat + pc.w_spat * float(bitCount(cp[r]));
-            ca[r] = pc.w_stat * stat[p] / den;
+            ca[r] = pc.w_stat * load_stat(p) / den;
             cb[r] = pc.w_spat / den;
         }
     }

@@ -54,12 +54,12 @@ void main() {
         int wi = first >> 5; // floor division: arithmetic shift
         uint off = uint(first & 31);
         if (row_in && wi >= 0) {
-            e0 = bits[wi];
-            m0 = mask[wi];
+            e0 = load_bits(uint(wi));
+            m0 = load_mask(uint(wi));
         }
         if (row_in && wi + 1 < words) {
-            e1 = bits[wi + 1];
-            m1 = mask[wi + 1];
+            e1 = load_bits(uint(wi + 1));
+            m1 = load_mask(uint(wi + 1));
         }
         // (e1 << 32 - off) would be undefined for off = 0.
         edge[r] = off == 0u ? e0 : (e0 >> off) | (e1 << (32u - off));
@@ -69,8 +69,8 @@ void main() {
             st[r][c] = 0.0;
             if (((inside[r] >> uint(c)) & 1u) != 0u) {
                 uint p = uint(first + c);
-                a[r][c] = src[p];
-                st[r][c] = stat[p];
+                a[r][c] = load_src(p);
+                st[r][c] = load_stat(p);
             }
         }
     }

@@ -52,6 +52,28 @@ layout(std430, set = 0, binding = 7) buffer Aux { uint8_t aux[]; };
 // Known pixels (the robot, from the caller's mask), one bit per pixel.
 layout(std430, set = 0, binding = 8) readonly buffer Mask { uint mask[]; };
 
+// The same buffers as read-only storage texel buffers (src/stream.rs
+// TEXEL_VIEWS): every load goes through these, every store through the
+// storage buffers above. On lavapipe an image load is a quarter of the
+// cost of a storage-buffer load, which runs a per-lane loop with a branch
+// per lane (docs/performance.md). A shader never loads a value it stored
+// in the same dispatch.
+layout(set = 0, binding = 9, r32ui) readonly uniform uimageBuffer frame_t;
+layout(set = 0, binding = 10, r32ui) readonly uniform uimageBuffer protos_t;
+layout(set = 0, binding = 11, r32f) readonly uniform imageBuffer weights_t;
+layout(set = 0, binding = 12, r32ui) readonly uniform uimageBuffer bits_t;
+layout(set = 0, binding = 13, r32f) readonly uniform imageBuffer stat_t;
+layout(set = 0, binding = 14, r32f) readonly uniform imageBuffer src_t;
+layout(set = 0, binding = 15, r32ui) readonly uniform uimageBuffer mask_t;
+
+uint load_frame(uint i) { return imageLoad(frame_t, int(i)).r; }
+uint load_proto(uint i) { return imageLoad(protos_t, int(i)).r; }
+float load_weight(uint i) { return imageLoad(weights_t, int(i)).r; }
+uint load_bits(uint i) { return imageLoad(bits_t, int(i)).r; }
+float load_stat(uint i) { return imageLoad(stat_t, int(i)).r; }
+float load_src(uint i) { return imageLoad(src_t, int(i)).r; }
+uint load_mask(uint i) { return imageLoad(mask_t, int(i)).r; }
+
 // p(obstacle) written for a known (masked) pixel.
 const float KNOWN = -1.0;
 
@@ -67,9 +89,9 @@ ivec3 unpack_rgb(uint q) {
 }
 
 bool is_edge(uint p) {
-    return ((bits[p >> 5] >> (p & 31u)) & 1u) == 1u;
+    return ((load_bits(p >> 5) >> (p & 31u)) & 1u) == 1u;
 }
 
 bool is_known(uint p) {
-    return ((mask[p >> 5] >> (p & 31u)) & 1u) == 1u;
+    return ((load_mask(p >> 5) >> (p & 31u)) & 1u) == 1u;
 }

@@ -6,7 +6,7 @@
 ivec3 at(int x, int y) {
     int xc = clamp(x, 0, int(pc.width) - 1);
     int yc = clamp(y, 0, int(pc.height) - 1);
-    return unpack_rgb(frame[uint(yc) * pc.width + uint(xc)]);
+    return unpack_rgb(load_frame(uint(yc) * pc.width + uint(xc)));
 }
 
 void main() {

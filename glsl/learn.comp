@@ -18,7 +18,7 @@ void main() {
         dst[p] = KNOWN;
         return;
     }
-    float pb = src[p];
+    float pb = load_src(p);
     float po = 1.0 - pb;
     if ((pc.flags & FLAG_CALIBRATE) != 0u) {
         // p(obstacle) = sigmoid(a logit(p) + b), p clipped off 0 and 1.
@@ -40,14 +40,14 @@ void main() {
     float victim_key = uintBitsToFloat(0x7F800000u); // +inf
     for (uint i = 0u; i < pc.k; ++i) {
         uint j = i * pc.npix + p;
-        if ((protos[j] & OCCUPIED) == 0u) {
+        if ((load_proto(j) & OCCUPIED) == 0u) {
             if (empty == 0xFFFFFFFFu) {
                 empty = i;
             }
             continue;
         }
         float bonus = i == winner ? bt : 0.0;
-        precise float w = clamp(decay * weights[j] + bonus, 0.0, 1.0);
+        precise float w = clamp(decay * load_weight(j) + bonus, 0.0, 1.0);
         weights[j] = w;
         float key = eq3 ? abs(w - 0.5) : w;
         if (key < victim_key) {
@@ -61,7 +61,7 @@ void main() {
         uint i = empty != 0xFFFFFFFFu ? empty : victim;
         if (i != 0xFFFFFFFFu) {
             uint j = i * pc.npix + p;
-            protos[j] = (frame[p] & 0x00FFFFFFu) | OCCUPIED;
+            protos[j] = (load_frame(p) & 0x00FFFFFFu) | OCCUPIED;
             weights[j] = (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb) : pc.w_new;
         }
     }

@@ -181,6 +181,9 @@ pub struct Stream {
     bufs: Vec<Buffer>,
     upload: Buffer,
     readback: Buffer,
+    /// Read-only texel views of the buffers, indexed by `Buf` (null for
+    /// `Aux`, which has none).
+    views: [vk::BufferView; 9],
     desc_pool: vk::DescriptorPool,
     sets: [vk::DescriptorSet; 3],
     cmd_pool: vk::CommandPool,
@@ -193,6 +196,18 @@ pub struct Stream {
     /// (sequence number, capture timestamp) of the last prepared frame.
     pending: (u64, u64),
 }
+
+/// The texel view of each buffer the shaders load through (all but `Aux`).
+const TEXEL_VIEWS: [(Buf, vk::Format); 8] = [
+    (Buf::Frame, vk::Format::R32_UINT),
+    (Buf::Protos, vk::Format::R32_UINT),
+    (Buf::Weights, vk::Format::R32_SFLOAT),
+    (Buf::Bits, vk::Format::R32_UINT),
+    (Buf::Stat, vk::Format::R32_SFLOAT),
+    (Buf::StateA, vk::Format::R32_SFLOAT),
+    (Buf::StateB, vk::Format::R32_SFLOAT),
+    (Buf::Mask, vk::Format::R32_UINT),
+];
 
 fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
     match buf {
@@ -235,6 +250,14 @@ impl Stream {
                  maxStorageBufferRange of {range}"
             )));
         }
+        let texels = u64::from(ctx.limits.max_texel_buffer_elements);
+        if k * npix > texels {
+            return Err(bad(format!(
+                "the {k} prototypes per pixel take {} texels, over the device's \
+                 maxTexelBufferElements of {texels}",
+                k * npix
+            )));
+        }
         let wg = u64::from(ctx.pipelines.workgroup);
         let max_groups = u64::from(ctx.limits.max_compute_work_group_count[0])
             * u64::from(ctx.limits.max_compute_work_group_count[1]);
@@ -261,6 +284,7 @@ impl Stream {
             bufs: Vec::new(),
             upload: Buffer::empty(),
             readback: Buffer::empty(),
+            views: [vk::BufferView::null(); 9],
             desc_pool: vk::DescriptorPool::null(),
             sets: [vk::DescriptorSet::null(); 3],
             cmd_pool: vk::CommandPool::null(),
@@ -283,6 +307,7 @@ impl Stream {
         let ctx = self.ctx.clone();
         let d = &ctx.device;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER
+            | vk::BufferUsageFlags::STORAGE_TEXEL_BUFFER
             | vk::BufferUsageFlags::TRANSFER_DST
             | vk::BufferUsageFlags::TRANSFER_SRC;
         {
@@ -327,9 +352,24 @@ impl Stream {
             )?;
         }
 
-        let sizes = [vk::DescriptorPoolSize::default()
-            .ty(vk::DescriptorType::STORAGE_BUFFER)
-            .descriptor_count(3 * crate::vk::pipeline::BINDINGS)];
+        for (b, format) in TEXEL_VIEWS {
+            let info = vk::BufferViewCreateInfo::default()
+                .buffer(self.bufs[b as usize].buffer)
+                .format(format)
+                .range(vk::WHOLE_SIZE);
+            // SAFETY: valid device and buffer (created with texel usage).
+            self.views[b as usize] =
+                unsafe { d.create_buffer_view(&info, None) }.vk("vkCreateBufferView")?;
+        }
+
+        let sizes = [
+            vk::DescriptorPoolSize::default()
+                .ty(vk::DescriptorType::STORAGE_BUFFER)
+                .descriptor_count(3 * crate::vk::pipeline::BINDINGS),
+            vk::DescriptorPoolSize::default()
+                .ty(vk::DescriptorType::STORAGE_TEXEL_BUFFER)
+                .descriptor_count(3 * crate::vk::pipeline::TEXEL_BINDINGS),
+        ];
         let info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(3)
             .pool_sizes(&sizes);
@@ -363,7 +403,21 @@ impl Stream {
                         .range(vk::WHOLE_SIZE)]
                 })
                 .collect();
-            let writes: Vec<_> = infos
+            // Texel bindings in glsl/common.glsl order; binding 14 is `src`.
+            let texel: Vec<[vk::BufferView; 1]> = [
+                Buf::Frame,
+                Buf::Protos,
+                Buf::Weights,
+                Buf::Bits,
+                Buf::Stat,
+                src,
+                Buf::Mask,
+            ]
+            .iter()
+            .map(|&b| [self.views[b as usize]])
+            .collect();
+            debug_assert_eq!(texel.len() as u32, crate::vk::pipeline::TEXEL_BINDINGS);
+            let mut writes: Vec<_> = infos
                 .iter()
                 .enumerate()
                 .map(|(i, info)| {
@@ -374,6 +428,13 @@ impl Stream {
                         .buffer_info(info)
                 })
                 .collect();
+            writes.extend(texel.iter().enumerate().map(|(i, view)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(*set)
+                    .dst_binding(crate::vk::pipeline::BINDINGS + i as u32)
+                    .descriptor_type(vk::DescriptorType::STORAGE_TEXEL_BUFFER)
+                    .texel_buffer_view(view)
+            }));
             // SAFETY: sets and buffers are valid; no set is in use yet.
             unsafe { d.update_descriptor_sets(&writes, &[]) };
         }
@@ -1096,6 +1157,9 @@ impl Drop for Stream {
             d.destroy_fence(self.fence, None);
             d.destroy_command_pool(self.cmd_pool, None);
             d.destroy_descriptor_pool(self.desc_pool, None);
+            for v in self.views {
+                d.destroy_buffer_view(v, None);
+            }
         }
         let mut alloc = ctx.allocator();
         for b in &mut self.bufs {

@@ -7,8 +7,14 @@ use crate::error::{Result, VkCall};
 use crate::shaders;
 use crate::vk::command::dispatch_size;
 
-/// Storage-buffer bindings of the shared set layout (glsl/common.glsl).
+/// Storage-buffer bindings of the shared set layout (glsl/common.glsl),
+/// 0 to `BINDINGS - 1`.
 pub const BINDINGS: u32 = 9;
+/// Read-only storage-texel-buffer bindings that follow them, `BINDINGS` to
+/// `BINDINGS + TEXEL_BINDINGS - 1`: the views the shaders load through
+/// (glsl/common.glsl `*_t`). On lavapipe an image load costs a quarter of
+/// a storage-buffer load (docs/performance.md).
+pub const TEXEL_BINDINGS: u32 = 7;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
 pub const PUSH_SIZE: u32 = 88;
 
@@ -115,11 +121,16 @@ impl Pipelines {
     }
 
     fn build(&mut self, device: &ash::Device, use_subgroup: bool) -> Result<()> {
-        let bindings: Vec<_> = (0..BINDINGS)
+        let bindings: Vec<_> = (0..BINDINGS + TEXEL_BINDINGS)
             .map(|b| {
+                let ty = if b < BINDINGS {
+                    vk::DescriptorType::STORAGE_BUFFER
+                } else {
+                    vk::DescriptorType::STORAGE_TEXEL_BUFFER
+                };
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(b)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_type(ty)
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::COMPUTE)
             })
