@@ -43,12 +43,23 @@ const uint AUX_INDEX = 0x1Fu;
 
 layout(std430, set = 0, binding = 0) readonly buffer Frame { uint frame[]; };
 layout(std430, set = 0, binding = 1) buffer Protos { uint protos[]; };
-layout(std430, set = 0, binding = 2) buffer Weights { float weights[]; };
 layout(std430, set = 0, binding = 3) buffer Bits { uint bits[]; };
-layout(std430, set = 0, binding = 4) buffer Stat { float stat[]; };
 layout(std430, set = 0, binding = 5) buffer Src { float src[]; };
+#ifdef QUAD
+// Quad shaders (classify4, learn4): one invocation per four consecutive
+// pixels, storing four values with one vec4 store where it can (on
+// lavapipe every store instruction runs a per-lane loop, whatever its
+// width). Used only when the pixel count is a multiple of 4.
+layout(std430, set = 0, binding = 2) buffer Weights { vec4 weights4[]; };
+layout(std430, set = 0, binding = 4) buffer Stat { vec4 stat4[]; };
+layout(std430, set = 0, binding = 6) buffer Dst { vec4 dst4[]; };
+layout(std430, set = 0, binding = 7) buffer Aux { uint aux4[]; }; // 4 aux bytes
+#else
+layout(std430, set = 0, binding = 2) buffer Weights { float weights[]; };
+layout(std430, set = 0, binding = 4) buffer Stat { float stat[]; };
 layout(std430, set = 0, binding = 6) buffer Dst { float dst[]; };
 layout(std430, set = 0, binding = 7) buffer Aux { uint8_t aux[]; };
+#endif
 // Known pixels (the robot, from the caller's mask), one bit per pixel.
 layout(std430, set = 0, binding = 8) readonly buffer Mask { uint mask[]; };
 
@@ -65,6 +76,12 @@ layout(set = 0, binding = 12, r32ui) readonly uniform uimageBuffer bits_t;
 layout(set = 0, binding = 13, r32f) readonly uniform imageBuffer stat_t;
 layout(set = 0, binding = 14, r32f) readonly uniform imageBuffer src_t;
 layout(set = 0, binding = 15, r32ui) readonly uniform uimageBuffer mask_t;
+
+// Four-texel views of the same buffers, for the quad shaders.
+layout(set = 0, binding = 16, rgba32ui) readonly uniform uimageBuffer frame4_t;
+layout(set = 0, binding = 17, rgba32ui) readonly uniform uimageBuffer protos4_t;
+layout(set = 0, binding = 18, rgba32f) readonly uniform imageBuffer weights4_t;
+layout(set = 0, binding = 19, rgba32f) readonly uniform imageBuffer src4_t;
 
 uint load_frame(uint i) { return imageLoad(frame_t, int(i)).r; }
 uint load_proto(uint i) { return imageLoad(protos_t, int(i)).r; }

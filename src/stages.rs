@@ -130,6 +130,17 @@ impl Dispatch<'_> {
         unsafe { self.run_groups(pipeline, set, push, groups) }
     }
 
+    /// Binds and pushes as `run`, dispatching one invocation per four
+    /// pixels (the quad shaders; `push.npix` a multiple of 4).
+    ///
+    /// # Safety
+    /// As `run`.
+    pub unsafe fn run_quads(&self, pipeline: vk::Pipeline, set: vk::DescriptorSet, push: &Push) {
+        let groups = dispatch_size(push.npix / 4, self.workgroup, self.max_groups_x);
+        // SAFETY: forwarded from the caller.
+        unsafe { self.run_groups(pipeline, set, push, groups) }
+    }
+
     /// As `run`, with an explicit workgroup count.
     ///
     /// # Safety

@@ -181,9 +181,8 @@ pub struct Stream {
     bufs: Vec<Buffer>,
     upload: Buffer,
     readback: Buffer,
-    /// Read-only texel views of the buffers, indexed by `Buf` (null for
-    /// `Aux`, which has none).
-    views: [vk::BufferView; 9],
+    /// Read-only texel views of the buffers, in `TEXEL_VIEWS` order.
+    views: [vk::BufferView; TEXEL_VIEWS.len()],
     desc_pool: vk::DescriptorPool,
     sets: [vk::DescriptorSet; 3],
     cmd_pool: vk::CommandPool,
@@ -197,16 +196,28 @@ pub struct Stream {
     pending: (u64, u64),
 }
 
-/// The texel view of each buffer the shaders load through (all but `Aux`).
-const TEXEL_VIEWS: [(Buf, vk::Format); 8] = [
-    (Buf::Frame, vk::Format::R32_UINT),
-    (Buf::Protos, vk::Format::R32_UINT),
-    (Buf::Weights, vk::Format::R32_SFLOAT),
-    (Buf::Bits, vk::Format::R32_UINT),
-    (Buf::Stat, vk::Format::R32_SFLOAT),
-    (Buf::StateA, vk::Format::R32_SFLOAT),
-    (Buf::StateB, vk::Format::R32_SFLOAT),
-    (Buf::Mask, vk::Format::R32_UINT),
+const U1: vk::Format = vk::Format::R32_UINT;
+const F1: vk::Format = vk::Format::R32_SFLOAT;
+const U4: vk::Format = vk::Format::R32G32B32A32_UINT;
+const F4: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
+
+/// The texel views the shaders load through: one-texel views of every
+/// buffer but `Aux`, four-texel views of those the quad shaders read.
+const TEXEL_VIEWS: [(Buf, vk::Format); 14] = [
+    (Buf::Frame, U1),
+    (Buf::Protos, U1),
+    (Buf::Weights, F1),
+    (Buf::Bits, U1),
+    (Buf::Stat, F1),
+    (Buf::StateA, F1),
+    (Buf::StateB, F1),
+    (Buf::Mask, U1),
+    (Buf::Frame, U4),
+    (Buf::Protos, U4),
+    (Buf::Weights, F4),
+    (Buf::Stat, F4),
+    (Buf::StateA, F4),
+    (Buf::StateB, F4),
 ];
 
 fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
@@ -284,7 +295,7 @@ impl Stream {
             bufs: Vec::new(),
             upload: Buffer::empty(),
             readback: Buffer::empty(),
-            views: [vk::BufferView::null(); 9],
+            views: [vk::BufferView::null(); TEXEL_VIEWS.len()],
             desc_pool: vk::DescriptorPool::null(),
             sets: [vk::DescriptorSet::null(); 3],
             cmd_pool: vk::CommandPool::null(),
@@ -352,15 +363,19 @@ impl Stream {
             )?;
         }
 
-        for (b, format) in TEXEL_VIEWS {
+        for (i, (b, format)) in TEXEL_VIEWS.into_iter().enumerate() {
             let info = vk::BufferViewCreateInfo::default()
                 .buffer(self.bufs[b as usize].buffer)
                 .format(format)
                 .range(vk::WHOLE_SIZE);
             // SAFETY: valid device and buffer (created with texel usage).
-            self.views[b as usize] =
+            self.views[i] =
                 unsafe { d.create_buffer_view(&info, None) }.vk("vkCreateBufferView")?;
         }
+        let view = |b: Buf, f: vk::Format| {
+            let i = TEXEL_VIEWS.iter().position(|&v| v == (b, f));
+            i.map_or(vk::BufferView::null(), |i| self.views[i])
+        };
 
         let sizes = [
             vk::DescriptorPoolSize::default()
@@ -403,18 +418,22 @@ impl Stream {
                         .range(vk::WHOLE_SIZE)]
                 })
                 .collect();
-            // Texel bindings in glsl/common.glsl order; binding 14 is `src`.
+            // Texel bindings in glsl/common.glsl order, from binding 9.
             let texel: Vec<[vk::BufferView; 1]> = [
-                Buf::Frame,
-                Buf::Protos,
-                Buf::Weights,
-                Buf::Bits,
-                Buf::Stat,
-                src,
-                Buf::Mask,
+                (Buf::Frame, U1),
+                (Buf::Protos, U1),
+                (Buf::Weights, F1),
+                (Buf::Bits, U1),
+                (Buf::Stat, F1),
+                (src, F1),
+                (Buf::Mask, U1),
+                (Buf::Frame, U4),
+                (Buf::Protos, U4),
+                (Buf::Weights, F4),
+                (src, F4),
             ]
             .iter()
-            .map(|&b| [self.views[b as usize]])
+            .map(|&(b, f)| [view(b, f)])
             .collect();
             debug_assert_eq!(texel.len() as u32, crate::vk::pipeline::TEXEL_BINDINGS);
             let mut writes: Vec<_> = infos
@@ -914,6 +933,8 @@ impl Stream {
         let buf = |b: Buf| self.bufs[b as usize].buffer;
         let bytes = 4 * self.npix() as u64;
         let (learn_set, _, out_buf) = self.route();
+        // Four pixels per invocation where the pixel count allows.
+        let quads = push.npix % 4 == 0;
         type St = vk::PipelineStageFlags2;
 
         // SAFETY: `cb` is recording; every handle belongs to this stream or
@@ -949,7 +970,11 @@ impl Stream {
             }
             stamp(St::COMPUTE_SHADER, 2);
             if plan.classify {
-                run.run(ctx.pipelines.classify, self.sets[0], &push);
+                if quads {
+                    run.run_quads(ctx.pipelines.classify4, self.sets[0], &push);
+                } else {
+                    run.run(ctx.pipelines.classify, self.sets[0], &push);
+                }
             }
             stamp(St::COMPUTE_SHADER, 3);
             if plan.edges || plan.classify {
@@ -976,7 +1001,11 @@ impl Stream {
             }
             stamp(St::COMPUTE_SHADER, 4);
             if plan.learn {
-                run.run(ctx.pipelines.learn, self.sets[learn_set], &push);
+                if quads {
+                    run.run_quads(ctx.pipelines.learn4, self.sets[learn_set], &push);
+                } else {
+                    run.run(ctx.pipelines.learn, self.sets[learn_set], &push);
+                }
             }
             stamp(St::COMPUTE_SHADER, 5);
             if let Some((dst, offset)) = plan.io.output {

@@ -14,7 +14,7 @@ pub const BINDINGS: u32 = 9;
 /// `BINDINGS + TEXEL_BINDINGS - 1`: the views the shaders load through
 /// (glsl/common.glsl `*_t`). On lavapipe an image load costs a quarter of
 /// a storage-buffer load (docs/performance.md).
-pub const TEXEL_BINDINGS: u32 = 7;
+pub const TEXEL_BINDINGS: u32 = 11;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
 pub const PUSH_SIZE: u32 = 88;
 
@@ -84,6 +84,11 @@ pub struct Pipelines {
     pub classify: vk::Pipeline,
     pub anneal: vk::Pipeline,
     pub learn: vk::Pipeline,
+    /// Classification and learning with four pixels per invocation
+    /// (glsl/classify4.comp, learn4.comp), for pixel counts that are a
+    /// multiple of 4.
+    pub classify4: vk::Pipeline,
+    pub learn4: vk::Pipeline,
     /// Invocations per workgroup (specialization constant 0).
     pub workgroup: u32,
     /// The annealing kernel and its block shape.
@@ -107,6 +112,8 @@ impl Pipelines {
             classify: vk::Pipeline::null(),
             anneal: vk::Pipeline::null(),
             learn: vk::Pipeline::null(),
+            classify4: vk::Pipeline::null(),
+            learn4: vk::Pipeline::null(),
             workgroup,
             anneal_kernel,
         };
@@ -164,6 +171,8 @@ impl Pipelines {
             }
         };
         self.learn = self.pipeline(device, shaders::LEARN, &wg)?;
+        self.classify4 = self.pipeline(device, shaders::CLASSIFY4, &wg)?;
+        self.learn4 = self.pipeline(device, shaders::LEARN4, &wg)?;
         Ok(())
     }
 
@@ -207,7 +216,14 @@ impl Pipelines {
     pub fn destroy(&mut self, device: &ash::Device) {
         // SAFETY: the caller waited for the device; null handles are no-ops.
         unsafe {
-            for p in [self.edges, self.classify, self.anneal, self.learn] {
+            for p in [
+                self.edges,
+                self.classify,
+                self.anneal,
+                self.learn,
+                self.classify4,
+                self.learn4,
+            ] {
                 device.destroy_pipeline(p, None);
             }
             device.destroy_pipeline_layout(self.layout, None);
@@ -217,6 +233,8 @@ impl Pipelines {
         self.classify = vk::Pipeline::null();
         self.anneal = vk::Pipeline::null();
         self.learn = vk::Pipeline::null();
+        self.classify4 = vk::Pipeline::null();
+        self.learn4 = vk::Pipeline::null();
         self.layout = vk::PipelineLayout::null();
         self.set_layout = vk::DescriptorSetLayout::null();
     }

@@ -1,0 +1,51 @@
+#version 460
+// Stage 2, four pixels per invocation (pixel count a multiple of 4): the
+// same function as classify.comp, per pixel, with the loads and stores of
+// four pixels merged into one. Twin: src/reference/bnn.rs.
+#extension GL_EXT_control_flow_attributes : require
+#define QUAD
+#include "common.glsl"
+
+void main() {
+    uint q = pixel_index(); // quad: pixels 4q .. 4q + 3
+    uint nq = pc.npix >> 2;
+    if (q >= nq) {
+        return;
+    }
+    uvec4 f = imageLoad(frame4_t, int(q));
+    ivec3 v[4];
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        v[c] = unpack_rgb(f[c]);
+    }
+    vec4 num = vec4(0.0);
+    vec4 den = vec4(0.0);
+    uvec4 best = uvec4(0xFFFFFFFFu);
+    uvec4 best_d2 = uvec4(0xFFFFFFFFu);
+    for (uint i = 0u; i < pc.k; ++i) {
+        uvec4 pq = imageLoad(protos4_t, int(i * nq + q));
+        vec4 w = imageLoad(weights4_t, int(i * nq + q));
+        [[unroll]] for (int c = 0; c < 4; ++c) {
+            if ((pq[c] & OCCUPIED) != 0u) {
+                ivec3 d = v[c] - unpack_rgb(pq[c]);
+                uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z);
+                float a = exp(-float(d2) * pc.inv_two_sigma2);
+                num[c] += w[c] * a;
+                den[c] += a;
+                if (d2 < best_d2[c]) {
+                    best_d2[c] = d2;
+                    best[c] = i;
+                }
+            }
+        }
+    }
+    stat4[q] = num / (den + pc.novelty);
+    uint packed = 0u;
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        uint a = 0u;
+        if (best[c] != 0xFFFFFFFFu) {
+            a = AUX_HAS | best[c] | (best_d2[c] <= pc.active_dist2 ? AUX_ACTIVE : 0u);
+        }
+        packed |= a << (8u * uint(c));
+    }
+    aux4[q] = packed;
+}

@@ -1,0 +1,92 @@
+#version 460
+// Stage 4, four pixels per invocation (pixel count a multiple of 4): the
+// same function as learn.comp, per pixel, with the loads of four pixels
+// and the weight and output stores merged into one; a prototype
+// replacement stays a per-pixel store. Twin: src/reference/learn.rs.
+#extension GL_EXT_control_flow_attributes : require
+#define QUAD
+#include "common.glsl"
+
+const float CALIB_CLIP = 1e-4;
+
+void main() {
+    uint q = pixel_index(); // quad: pixels 4q .. 4q + 3
+    uint nq = pc.npix >> 2;
+    if (q >= nq) {
+        return;
+    }
+    uint p0 = q << 2;
+    // The four mask bits share a word (4q .. 4q + 3 never cross a multiple of 32).
+    uint known = (load_mask(p0 >> 5) >> (p0 & 31u)) & 0xFu;
+    vec4 pb = imageLoad(src4_t, int(q));
+    uint auxw = aux4[q];
+    bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
+    bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
+
+    vec4 po = vec4(1.0) - pb;
+    if ((pc.flags & FLAG_CALIBRATE) != 0u) {
+        vec4 z4 = clamp(po, CALIB_CLIP, 1.0 - CALIB_CLIP);
+        vec4 z = pc.calibration_a * log(z4 / (1.0 - z4)) + pc.calibration_b;
+        po = 1.0 / (1.0 + exp(-z));
+    }
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        if (((known >> uint(c)) & 1u) != 0u) {
+            po[c] = KNOWN;
+        }
+    }
+    dst4[q] = po;
+
+    // `precise`: no fused multiply-add, bit-identical to the reference.
+    precise vec4 bt;
+    precise vec4 decay;
+    uvec4 winner;
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        bt[c] = conditional ? pc.beta * pb[c] : pc.beta;
+        decay[c] = 1.0 - bt[c] * pc.inv_k;
+        uint a = (auxw >> (8u * uint(c))) & 0xFFu;
+        winner[c] = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
+    }
+    uvec4 empty = uvec4(0xFFFFFFFFu);
+    uvec4 victim = uvec4(0xFFFFFFFFu);
+    vec4 victim_key = vec4(uintBitsToFloat(0x7F800000u)); // +inf
+    for (uint i = 0u; i < pc.k; ++i) {
+        uvec4 pq = imageLoad(protos4_t, int(i * nq + q));
+        vec4 w0 = imageLoad(weights4_t, int(i * nq + q));
+        precise vec4 w = w0;
+        [[unroll]] for (int c = 0; c < 4; ++c) {
+            bool learns = ((known >> uint(c)) & 1u) == 0u;
+            if (learns) {
+                if ((pq[c] & OCCUPIED) == 0u) {
+                    if (empty[c] == 0xFFFFFFFFu) {
+                        empty[c] = i;
+                    }
+                } else {
+                    float bonus = i == winner[c] ? bt[c] : 0.0;
+                    precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
+                    w[c] = wc;
+                    float key = eq3 ? abs(wc - 0.5) : wc;
+                    if (key < victim_key[c]) {
+                        victim_key[c] = key;
+                        victim[c] = i;
+                    }
+                }
+            }
+        }
+        weights4[i * nq + q] = w;
+    }
+    uvec4 f = imageLoad(frame4_t, int(q));
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        uint a = (auxw >> (8u * uint(c))) & 0xFFu;
+        bool is_active = (a & AUX_ACTIVE) != 0u;
+        bool allowed = !conditional || pb[c] > pc.theta_replace;
+        bool learns = ((known >> uint(c)) & 1u) == 0u;
+        if (learns && !is_active && allowed) {
+            uint i = empty[c] != 0xFFFFFFFFu ? empty[c] : victim[c];
+            if (i != 0xFFFFFFFFu) {
+                protos[i * pc.npix + p0 + uint(c)] = (f[c] & 0x00FFFFFFu) | OCCUPIED;
+                weights4[i * nq + q][c] =
+                    (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb[c]) : pc.w_new;
+            }
+        }
+    }
+}
