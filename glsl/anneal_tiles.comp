@@ -1,154 +1,257 @@
 #version 460
-// Stage 3 for CPU devices (lavapipe): up to TILE_STEPS annealing steps per
-// dispatch, each invocation alone on a TILE x TILE tile of its own. Twin:
-// src/reference/anneal.rs.
+// Stage 3 for CPU devices (lavapipe): up to STEPS annealing steps per
+// dispatch, each invocation alone on a tile of TILE_W x TILE_H pixels,
+// streamed row by row. Twin: src/reference/anneal.rs.
 //
-// The invocation loads the tile and a TILE_STEPS-pixel apron into registers
-// and steps them with no shared memory, barrier or subgroup operation: on a
-// CPU driver the SIMD lanes are invocations, so lanes working on separate
-// tiles run the same straight-line code, and every neighbor access has a
-// constant index. Step t updates only cells at least t + 1 from the block's
-// border, which are exact (their neighbors were exact after step t - 1);
-// after n <= TILE_STEPS steps the tile itself is, and only it is written.
+// The invocation walks down the tile's block (the tile and a STEPS-pixel
+// apron on every side) one row at a time. Loading block row r completes
+// level 0 (the dispatch's input) of row r, which lets it compute level 1
+// (one step) of row r - 1, level 2 of row r - 2, and so on to level STEPS of
+// row r - STEPS, which is final and stored if it is a tile row. Each level
+// keeps only its last three rows, and the minimizer coefficients only the
+// STEPS rows still to be stepped, so the working set is a few rows of
+// registers (about 18 KB per SIMD group on lavapipe, against 48 KB for
+// stepping a whole 16 x 16 block) and stays in the first-level cache.
+// Level t is exact on block columns [t, BW - t), as every neighbor it read
+// was exact; after STEPS levels the tile's TILE_W middle columns are.
+//
+// There is no shared memory, barrier or subgroup operation: on a CPU
+// driver the SIMD lanes are invocations, so lanes on separate tiles run the
+// same straight-line code. The row loop is unrolled by 12, a multiple of
+// the 3 state slots and of the 4 coefficient slots, so that every array
+// index is a constant and the arrays live in registers (or whole-vector
+// spill slots), not in indexed memory.
 #extension GL_EXT_control_flow_attributes : require
+#define QUAD // dst as vec4[] (the WIDE stores); scalar stores address one component
 #include "common.glsl"
 
-// Macros, not constants, so that the step list below can be cut to length.
-#define TILE 8
-#define TILE_STEPS 4
-const int B = TILE + 2 * TILE_STEPS; // block side (at most 32: one word of flags)
+// WIDE (the image width a multiple of 4): block rows start on a multiple of
+// 4 pixels, so the loads and stores go four pixels per instruction through
+// the four-texel views; each group of four columns is wholly inside or
+// outside the image.
+layout(constant_id = 1) const bool WIDE = false;
+
+#define STEPS 4
+#define TILE_W 8
+#define TILE_H 64  // TILE_H + 2 STEPS rows: a multiple of the 12-row unroll
+const int BW = TILE_W + 2 * STEPS; // block width (at most 32: one word of flags)
+const int ROWS = TILE_H + 2 * STEPS;
+#if STEPS != 4 || (TILE_W % 4) != 0 || ((TILE_H + 2 * STEPS) % 12) != 0
+#error "the slot arithmetic below assumes 4 steps, 4-column groups and 12 | rows"
+#endif
 
 void main() {
     uint g = pixel_index();
-    uint tiles_x = (pc.width + uint(TILE) - 1u) / uint(TILE);
-    uint tiles_y = (pc.height + uint(TILE) - 1u) / uint(TILE);
+    uint tiles_x = (pc.width + uint(TILE_W) - 1u) / uint(TILE_W);
+    uint tiles_y = (pc.height + uint(TILE_H) - 1u) / uint(TILE_H);
     if (g >= tiles_x * tiles_y) {
         return;
     }
-    int x0 = int(g % tiles_x) * TILE - TILE_STEPS;
-    int y0 = int(g / tiles_x) * TILE - TILE_STEPS;
+    int x0 = int(g % tiles_x) * TILE_W - STEPS;
+    int y0 = int(g / tiles_x) * TILE_H - STEPS;
     int w = int(pc.width);
     int h = int(pc.height);
     int words = int((pc.npix + 31u) >> 5);
 
-    // Per block row, bit c: pixel (x0 + c, y) is in the image / an edge /
-    // known. Bits are over the linear pixel index, so a block row's flags
-    // are the 64-bit window of two words starting at its first pixel.
+    // Bit c: block column c is in the image.
     uint cols_in = 0u;
-    [[unroll]] for (int c = 0; c < B; ++c) {
+    [[unroll]] for (int c = 0; c < BW; ++c) {
         if (x0 + c >= 0 && x0 + c < w) {
             cols_in |= 1u << uint(c);
         }
     }
-    uint inside[B];
-    uint edge[B];
-    uint known[B];
-    float a[B][B];
-    float st[B][B];
-    [[unroll]] for (int r = 0; r < B; ++r) {
-        int y = y0 + r;
-        bool row_in = y >= 0 && y < h;
-        inside[r] = row_in ? cols_in : 0u;
-        uint e0 = 0u, e1 = 0u, m0 = 0u, m1 = 0u;
-        int first = y * w + x0;
-        int wi = first >> 5; // floor division: arithmetic shift
-        uint off = uint(first & 31);
-        if (row_in && wi >= 0) {
-            e0 = load_bits(uint(wi));
-            m0 = load_mask(uint(wi));
-        }
-        if (row_in && wi + 1 < words) {
-            e1 = load_bits(uint(wi + 1));
-            m1 = load_mask(uint(wi + 1));
-        }
-        // (e1 << 32 - off) would be undefined for off = 0.
-        edge[r] = off == 0u ? e0 : (e0 >> off) | (e1 << (32u - off));
-        known[r] = off == 0u ? m0 : (m0 >> off) | (m1 << (32u - off));
-        [[unroll]] for (int c = 0; c < B; ++c) {
-            a[r][c] = 0.0;
-            st[r][c] = 0.0;
-            if (((inside[r] >> uint(c)) & 1u) != 0u) {
-                uint p = uint(first + c);
-                a[r][c] = load_src(p);
-                st[r][c] = load_stat(p);
+    // Temperature of each level; 0 for a level past this dispatch's steps
+    // (s + 0·(s* − s) = s exactly: the level passes its input through).
+    float temp[STEPS];
+    [[unroll]] for (int t = 0; t < STEPS; ++t) {
+        temp[t] = uint(t) < pc.steps
+            ? pc.temperature * (float(pc.k_max - (pc.step0 + uint(t))) * pc.inv_k_max)
+            : 0.0;
+    }
+
+    // Level t's last three rows, slot = row mod 3 (L[0]: the input).
+    float L[STEPS][3][BW];
+    // Row flags (bit c: column c) and p(b|v), slot = row mod 3.
+    uint inside[3];
+    uint edge[3];
+    uint known[3];
+    float st[3][BW];
+    // Minimizer coefficients s* = a + Σ coupled b·s(m) of the rows still to
+    // be stepped, slot = row mod 4 (src/reference/anneal.rs).
+    float ca[4][BW];
+    float cl[4][BW];
+    float cr[4][BW];
+    float cu[4][BW];
+    float cd[4][BW];
+    [[unroll]] for (int i = 0; i < 3; ++i) {
+        inside[i] = 0u;
+        edge[i] = 0u;
+        known[i] = 0u;
+        [[unroll]] for (int c = 0; c < BW; ++c) {
+            st[i][c] = 0.0;
+            [[unroll]] for (int t = 0; t < STEPS; ++t) {
+                L[t][i][c] = 0.0;
             }
         }
     }
-
-    // Every cell that is ever updated gets the coefficients of its local
-    // minimizer s* = a + Σ coupled b·s(m) (src/reference/anneal.rs):
-    // one division per cell and dispatch, none per step. A neighbor is
-    // coupled if inside, not separated by an edge (both edge pixels) and
-    // not known; an uncoupled one gets coefficient 0.
-    float ca[B][B];
-    float cl[B][B];
-    float cr[B][B];
-    float cu[B][B];
-    float cd[B][B];
-    [[unroll]] for (int r = 1; r < B - 1; ++r) {
-        [[unroll]] for (int c = 1; c < B - 1; ++c) {
-            bool ep = ((edge[r] >> uint(c)) & 1u) != 0u;
-            bool k[4];
-            int nr[4] = int[4](r, r, r - 1, r + 1);
-            int nc[4] = int[4](c - 1, c + 1, c, c);
-            uint cnt = 0u;
-            [[unroll]] for (int n = 0; n < 4; ++n) {
-                uint bit = 1u << uint(nc[n]);
-                k[n] = (inside[nr[n]] & bit) != 0u
-                    && !(ep && (edge[nr[n]] & bit) != 0u)
-                    && (known[nr[n]] & bit) == 0u;
-                cnt += k[n] ? 1u : 0u;
-            }
-            float den = pc.w_stat + pc.w_spat * float(cnt);
-            float bn = pc.w_spat / den;
-            ca[r][c] = pc.w_stat * st[r][c] / den;
-            cl[r][c] = k[0] ? bn : 0.0;
-            cr[r][c] = k[1] ? bn : 0.0;
-            cu[r][c] = k[2] ? bn : 0.0;
-            cd[r][c] = k[3] ? bn : 0.0;
+    [[unroll]] for (int i = 0; i < 4; ++i) {
+        [[unroll]] for (int c = 0; c < BW; ++c) {
+            ca[i][c] = 0.0;
+            cl[i][c] = 0.0;
+            cr[i][c] = 0.0;
+            cu[i][c] = 0.0;
+            cd[i][c] = 0.0;
         }
     }
 
-// One step from array S to array D on the cells of ring >= T + 1.
-#define STEP(S, D, T)                                                          \
+// Block row R0 + K, with A = its slot mod 3 and B = its slot mod 4 (both
+// literals, so every index below is constant).
+#define ROW(K, A, B)                                                           \
     {                                                                          \
-        float temp = pc.temperature * (float(pc.k_max - (pc.step0 + uint(T))) * pc.inv_k_max); \
-        [[unroll]] for (int r = T + 1; r < B - 1 - T; ++r) {                   \
-            [[unroll]] for (int c = T + 1; c < B - 1 - T; ++c) {               \
-                /* Order left, right, up, down, as in the reference. */       \
-                float star = ca[r][c] + cl[r][c] * S[r][c - 1]                 \
-                    + cr[r][c] * S[r][c + 1] + cu[r][c] * S[r - 1][c]          \
-                    + cd[r][c] * S[r + 1][c];                                  \
-                float s = S[r][c];                                             \
-                D[r][c] = clamp(s + temp * (star - s), 0.0, 1.0);              \
+        int r = R0 + K;                                                        \
+        int y = y0 + r;                                                        \
+        bool row_in = y >= 0 && y < h;                                         \
+        inside[A] = row_in ? cols_in : 0u;                                     \
+        /* Flags over the linear pixel index: the row's 64-bit window. */     \
+        uint e0 = 0u, e1 = 0u, m0 = 0u, m1 = 0u;                               \
+        int first = y * w + x0;                                                \
+        int wi = first >> 5; /* floor division: arithmetic shift */           \
+        uint off = uint(first & 31);                                           \
+        if (row_in && wi >= 0) {                                               \
+            e0 = load_bits(uint(wi));                                          \
+            m0 = load_mask(uint(wi));                                          \
+        }                                                                      \
+        if (row_in && wi + 1 < words) {                                        \
+            e1 = load_bits(uint(wi + 1));                                      \
+            m1 = load_mask(uint(wi + 1));                                      \
+        }                                                                      \
+        /* (e1 << 32 - off) would be undefined for off = 0. */                \
+        edge[A] = off == 0u ? e0 : (e0 >> off) | (e1 << (32u - off));          \
+        known[A] = off == 0u ? m0 : (m0 >> off) | (m1 << (32u - off));         \
+        if (WIDE) {                                                            \
+            [[unroll]] for (int q = 0; q < BW / 4; ++q) {                      \
+                vec4 a4 = vec4(0.0);                                           \
+                vec4 s4 = vec4(0.0);                                           \
+                if (((inside[A] >> uint(4 * q)) & 1u) != 0u) {                 \
+                    int i4 = (first >> 2) + q;                                 \
+                    a4 = imageLoad(src4_t, i4);                                \
+                    s4 = imageLoad(stat4_t, i4);                               \
+                }                                                              \
+                [[unroll]] for (int c = 0; c < 4; ++c) {                       \
+                    L[0][A][4 * q + c] = a4[c];                                \
+                    st[A][4 * q + c] = s4[c];                                  \
+                }                                                              \
+            }                                                                  \
+        } else {                                                               \
+            [[unroll]] for (int c = 0; c < BW; ++c) {                          \
+                L[0][A][c] = 0.0;                                              \
+                st[A][c] = 0.0;                                                \
+                if (((inside[A] >> uint(c)) & 1u) != 0u) {                     \
+                    uint p = uint(first + c);                                  \
+                    L[0][A][c] = load_src(p);                                  \
+                    st[A][c] = load_stat(p);                                   \
+                }                                                              \
+            }                                                                  \
+        }                                                                      \
+        /* Coefficients of row r - 1 (its flags above and below now known),  \
+           on the columns level 1 steps. A neighbor is coupled if inside,     \
+           not separated by an edge (both edge pixels) and not known. */      \
+        {                                                                      \
+            const int U = (A + 1) % 3, M = (A + 2) % 3, D = A; /* r-2, r-1, r */ \
+            const int CB = (B + 3) % 4;                                        \
+            [[unroll]] for (int c = 1; c < BW - 1; ++c) {                      \
+                uint bit = 1u << uint(c);                                      \
+                bool ep = (edge[M] & bit) != 0u;                               \
+                bool kl = (inside[M] & (bit >> 1)) != 0u                       \
+                    && !(ep && (edge[M] & (bit >> 1)) != 0u)                   \
+                    && (known[M] & (bit >> 1)) == 0u;                          \
+                bool kr = (inside[M] & (bit << 1)) != 0u                       \
+                    && !(ep && (edge[M] & (bit << 1)) != 0u)                   \
+                    && (known[M] & (bit << 1)) == 0u;                          \
+                bool ku = (inside[U] & bit) != 0u                              \
+                    && !(ep && (edge[U] & bit) != 0u)                          \
+                    && (known[U] & bit) == 0u;                                 \
+                bool kd = (inside[D] & bit) != 0u                              \
+                    && !(ep && (edge[D] & bit) != 0u)                          \
+                    && (known[D] & bit) == 0u;                                 \
+                uint cnt = (kl ? 1u : 0u) + (kr ? 1u : 0u) + (ku ? 1u : 0u)    \
+                    + (kd ? 1u : 0u);                                          \
+                float den = pc.w_stat + pc.w_spat * float(cnt);                \
+                float bn = pc.w_spat / den;                                    \
+                ca[CB][c] = pc.w_stat * st[M][c] / den;                        \
+                cl[CB][c] = kl ? bn : 0.0;                                     \
+                cr[CB][c] = kr ? bn : 0.0;                                     \
+                cu[CB][c] = ku ? bn : 0.0;                                     \
+                cd[CB][c] = kd ? bn : 0.0;                                     \
+            }                                                                  \
+        }                                                                      \
+        /* Level t + 1 of row r - 1 - t from level t's rows r - 2 - t ..      \
+           r - t; the last level is row r - STEPS, final. */                  \
+        LEVEL(0, (A + 1) % 3, (A + 2) % 3, A, (B + 3) % 4)                     \
+        LEVEL(1, A, (A + 1) % 3, (A + 2) % 3, (B + 2) % 4)                     \
+        LEVEL(2, (A + 2) % 3, A, (A + 1) % 3, (B + 1) % 4)                     \
+        {                                                                      \
+            /* Level 4: row r - 4 from level 3's rows r - 5, r - 4, r - 3. */ \
+            const int U = (A + 1) % 3, M = (A + 2) % 3, D = A;                 \
+            const int CB = B;                                                  \
+            float o[BW];                                                       \
+            [[unroll]] for (int c = STEPS; c < BW - STEPS; ++c) {              \
+                float star = ca[CB][c] + cl[CB][c] * L[3][M][c - 1]            \
+                    + cr[CB][c] * L[3][M][c + 1] + cu[CB][c] * L[3][U][c]      \
+                    + cd[CB][c] * L[3][D][c];                                  \
+                float s = L[3][M][c];                                          \
+                o[c] = clamp(s + temp[3] * (star - s), 0.0, 1.0);              \
+            }                                                                  \
+            /* Row r - 4 is a tile row for r in [2 STEPS, ROWS). */           \
+            int yo = y - STEPS;                                                \
+            if (r >= 2 * STEPS && yo >= 0 && yo < h) {                         \
+                uint ins = cols_in;                                            \
+                if (WIDE) {                                                    \
+                    [[unroll]] for (int q = STEPS / 4; q < (STEPS + TILE_W) / 4; ++q) { \
+                        if (((ins >> uint(4 * q)) & 1u) != 0u) {               \
+                            dst4[uint((yo * w + x0) >> 2) + uint(q)] =         \
+                                vec4(o[4 * q], o[4 * q + 1], o[4 * q + 2], o[4 * q + 3]); \
+                        }                                                      \
+                    }                                                          \
+                } else {                                                       \
+                    [[unroll]] for (int c = STEPS; c < STEPS + TILE_W; ++c) {  \
+                        if (((ins >> uint(c)) & 1u) != 0u) {                   \
+                            uint p = uint(yo * w + x0 + c);                    \
+                            dst4[p >> 2][p & 3u] = o[c];                       \
+                        }                                                      \
+                    }                                                          \
+                }                                                              \
             }                                                                  \
         }                                                                      \
     }
 
-    // Written out (not a loop) so that each step's bounds are constants and
-    // the compiler unrolls it into straight-line code on registers; the
-    // shrinking bounds skip the cells that could no longer reach the tile.
-    float b[B][B] = a;
-    if (pc.steps > 0u) STEP(a, b, 0)
-#if TILE_STEPS > 1
-    if (pc.steps > 1u) STEP(b, a, 1)
-#endif
-#if TILE_STEPS > 2
-    if (pc.steps > 2u) STEP(a, b, 2)
-#endif
-#if TILE_STEPS > 3
-    if (pc.steps > 3u) STEP(b, a, 3)
-#endif
-#if TILE_STEPS > 4
-#error "write out more steps"
-#endif
-    bool odd = (pc.steps & 1u) != 0u;
+// Level T + 1 of one row from level T's rows in slots SU (above), SM (the
+// row) and SD (below) with the row's coefficients in slot CB; the result
+// goes to level T + 1's slot SM (the row's own slot mod 3).
+#define LEVEL(T, SU, SM, SD, CB)                                               \
+    {                                                                          \
+        [[unroll]] for (int c = T + 1; c < BW - 1 - T; ++c) {                  \
+            /* Order left, right, up, down, as in the reference. */           \
+            float star = ca[CB][c] + cl[CB][c] * L[T][SM][c - 1]               \
+                + cr[CB][c] * L[T][SM][c + 1] + cu[CB][c] * L[T][SU][c]        \
+                + cd[CB][c] * L[T][SD][c];                                     \
+            float s = L[T][SM][c];                                             \
+            L[T + 1][SM][c] = clamp(s + temp[T] * (star - s), 0.0, 1.0);       \
+        }                                                                      \
+    }
 
-    [[unroll]] for (int r = TILE_STEPS; r < TILE_STEPS + TILE; ++r) {
-        [[unroll]] for (int c = TILE_STEPS; c < TILE_STEPS + TILE; ++c) {
-            if (((inside[r] >> uint(c)) & 1u) != 0u) {
-                dst[uint((y0 + r) * w + x0 + c)] = odd ? b[r][c] : a[r][c];
-            }
-        }
+    for (int R0 = 0; R0 < ROWS; R0 += 12) {
+        ROW(0, 0, 0)
+        ROW(1, 1, 1)
+        ROW(2, 2, 2)
+        ROW(3, 0, 3)
+        ROW(4, 1, 0)
+        ROW(5, 2, 1)
+        ROW(6, 0, 2)
+        ROW(7, 1, 3)
+        ROW(8, 2, 0)
+        ROW(9, 0, 1)
+        ROW(10, 1, 2)
+        ROW(11, 2, 3)
     }
 }

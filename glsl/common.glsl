@@ -82,6 +82,7 @@ layout(set = 0, binding = 16, rgba32ui) readonly uniform uimageBuffer frame4_t;
 layout(set = 0, binding = 17, rgba32ui) readonly uniform uimageBuffer protos4_t;
 layout(set = 0, binding = 18, rgba32f) readonly uniform imageBuffer weights4_t;
 layout(set = 0, binding = 19, rgba32f) readonly uniform imageBuffer src4_t;
+layout(set = 0, binding = 20, rgba32f) readonly uniform imageBuffer stat4_t;
 
 uint load_frame(uint i) { return imageLoad(frame_t, int(i)).r; }
 uint load_proto(uint i) { return imageLoad(protos_t, int(i)).r; }

@@ -222,7 +222,9 @@ const TEXEL_VIEWS: [(Buf, vk::Format); 14] = [
 
 fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
     match buf {
-        Buf::Frame | Buf::Stat | Buf::StateA | Buf::StateB => 4 * npix,
+        // Rounded to whole quads: the annealing kernel's scalar stores go
+        // through a vec4 array (glsl/anneal_tiles.comp).
+        Buf::Frame | Buf::Stat | Buf::StateA | Buf::StateB => 4 * npix.next_multiple_of(4),
         Buf::Protos | Buf::Weights => 4 * k * npix,
         Buf::Bits | Buf::Mask => 4 * npix.div_ceil(32),
         Buf::Aux => npix,
@@ -431,6 +433,7 @@ impl Stream {
                 (Buf::Protos, U4),
                 (Buf::Weights, F4),
                 (src, F4),
+                (Buf::Stat, F4),
             ]
             .iter()
             .map(|&(b, f)| [view(b, f)])
@@ -982,6 +985,12 @@ impl Stream {
             }
             if plan.anneal && self.params.k_max > 0 {
                 let kernel = ctx.pipelines.anneal_kernel;
+                let wide = ctx.pipelines.anneal_wide;
+                let anneal = if self.width % 4 == 0 && wide != vk::Pipeline::null() {
+                    wide
+                } else {
+                    ctx.pipelines.anneal
+                };
                 let groups =
                     kernel.groups(self.width, self.height, run.workgroup, run.max_groups_x);
                 for n in 0..kernel.dispatches(self.params.k_max) {
@@ -995,7 +1004,7 @@ impl Stream {
                         n if n % 2 == 1 => 1,
                         _ => 2,
                     };
-                    run.run_groups(ctx.pipelines.anneal, self.sets[set], &push, groups);
+                    run.run_groups(anneal, self.sets[set], &push, groups);
                 }
                 barrier(command::COMPUTE_TO_COMPUTE);
             }

@@ -14,20 +14,23 @@ pub const BINDINGS: u32 = 9;
 /// `BINDINGS + TEXEL_BINDINGS - 1`: the views the shaders load through
 /// (glsl/common.glsl `*_t`). On lavapipe an image load costs a quarter of
 /// a storage-buffer load (docs/performance.md).
-pub const TEXEL_BINDINGS: u32 = 11;
+pub const TEXEL_BINDINGS: u32 = 12;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
 pub const PUSH_SIZE: u32 = 88;
 
-/// Steps and tile side of glsl/anneal_tiles.comp (`TILE_STEPS`, `TILE`).
+/// Steps and tile shape of glsl/anneal_tiles.comp (`STEPS`, `TILE_W`,
+/// `TILE_H`).
 pub const TILE_STEPS: u32 = 4;
-pub const TILE: u32 = 8;
+pub const TILE_W: u32 = 8;
+pub const TILE_H: u32 = 64;
 
 /// Which annealing kernel a device runs, and its block shape.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AnnealKernel {
-    /// glsl/anneal_tiles.comp: each invocation steps its own TILE × TILE
-    /// tile in registers, no shared memory (CPU devices, where the SIMD
-    /// lanes are invocations).
+    /// glsl/anneal_tiles.comp: each invocation steps its own TILE_W ×
+    /// TILE_H tile, streamed row by row through a few rows of registers,
+    /// no shared memory (CPU devices, where the SIMD lanes are
+    /// invocations).
     Tiles,
     /// glsl/anneal.comp (or anneal_portable.comp): a workgroup is one row
     /// of `width` invocations, each owning `rows + 2·halo` pixels of a
@@ -55,7 +58,7 @@ impl AnnealKernel {
     pub fn groups(&self, width: u32, height: u32, workgroup: u32, max_groups_x: u32) -> [u32; 3] {
         match *self {
             AnnealKernel::Tiles => {
-                let tiles = width.div_ceil(TILE) * height.div_ceil(TILE);
+                let tiles = width.div_ceil(TILE_W) * height.div_ceil(TILE_H);
                 dispatch_size(tiles, workgroup, max_groups_x)
             }
             AnnealKernel::Rows {
@@ -83,6 +86,9 @@ pub struct Pipelines {
     pub edges: vk::Pipeline,
     pub classify: vk::Pipeline,
     pub anneal: vk::Pipeline,
+    /// The tiles kernel specialized for widths that are a multiple of 4
+    /// (`WIDE`: four-pixel loads and stores); null for the rows kernel.
+    pub anneal_wide: vk::Pipeline,
     pub learn: vk::Pipeline,
     /// Classification and learning with four pixels per invocation
     /// (glsl/classify4.comp, learn4.comp), for pixel counts that are a
@@ -111,6 +117,7 @@ impl Pipelines {
             edges: vk::Pipeline::null(),
             classify: vk::Pipeline::null(),
             anneal: vk::Pipeline::null(),
+            anneal_wide: vk::Pipeline::null(),
             learn: vk::Pipeline::null(),
             classify4: vk::Pipeline::null(),
             learn4: vk::Pipeline::null(),
@@ -160,7 +167,10 @@ impl Pipelines {
         self.edges = self.pipeline(device, shaders::EDGES, &wg)?;
         self.classify = self.pipeline(device, shaders::CLASSIFY, &wg)?;
         self.anneal = match self.anneal_kernel {
-            AnnealKernel::Tiles => self.pipeline(device, shaders::ANNEAL_TILES, &wg)?,
+            AnnealKernel::Tiles => {
+                self.anneal_wide = self.pipeline(device, shaders::ANNEAL_TILES, &[wg[0], 1])?;
+                self.pipeline(device, shaders::ANNEAL_TILES, &wg)?
+            }
             AnnealKernel::Rows { width, rows, halo } => {
                 let code = if use_subgroup {
                     shaders::ANNEAL
@@ -220,6 +230,7 @@ impl Pipelines {
                 self.edges,
                 self.classify,
                 self.anneal,
+                self.anneal_wide,
                 self.learn,
                 self.classify4,
                 self.learn4,
@@ -232,6 +243,7 @@ impl Pipelines {
         self.edges = vk::Pipeline::null();
         self.classify = vk::Pipeline::null();
         self.anneal = vk::Pipeline::null();
+        self.anneal_wide = vk::Pipeline::null();
         self.learn = vk::Pipeline::null();
         self.classify4 = vk::Pipeline::null();
         self.learn4 = vk::Pipeline::null();
