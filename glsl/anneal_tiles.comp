@@ -69,6 +69,16 @@ void main() {
             : 0.0;
     }
 
+    // b = w_spat/D and w_stat/D for each count of coupled neighbors, D =
+    // w_stat + w_spat·count: a = stat·(w_stat/D), as in the reference.
+    float bn_of[5];
+    float ws_of[5];
+    [[unroll]] for (int n = 0; n < 5; ++n) {
+        float den = pc.w_stat + pc.w_spat * float(n);
+        bn_of[n] = pc.w_spat / den;
+        ws_of[n] = pc.w_stat / den;
+    }
+
     // Level t's last three rows, slot = row mod 3 (L[0]: the input).
     float L[STEPS][3][BW];
     // Row flags (bit c: column c) and p(b|v), slot = row mod 3.
@@ -155,34 +165,34 @@ void main() {
         }                                                                      \
         /* Coefficients of row r - 1 (its flags above and below now known),  \
            on the columns level 1 steps. A neighbor is coupled if inside,     \
-           not separated by an edge (both edge pixels) and not known. */      \
+           not separated by an edge (both edge pixels) and not known: one     \
+           bit mask per direction for the whole row, their per-column count   \
+           as three bit planes, and D = w_stat + w_spat·count looked up. */   \
         {                                                                      \
             const int U = (A + 1) % 3, M = (A + 2) % 3, D = A; /* r-2, r-1, r */ \
             const int CB = (B + 3) % 4;                                        \
+            uint eM = edge[M];                                                 \
+            uint kl = (inside[M] << 1) & ~(eM & (eM << 1)) & ~(known[M] << 1); \
+            uint kr = (inside[M] >> 1) & ~(eM & (eM >> 1)) & ~(known[M] >> 1); \
+            uint ku = inside[U] & ~(eM & edge[U]) & ~known[U];                 \
+            uint kd = inside[D] & ~(eM & edge[D]) & ~known[D];                 \
+            uint s1 = kl ^ kr, c1 = kl & kr, s2 = ku ^ kd, c2 = ku & kd;       \
+            uint n0 = s1 ^ s2, carry = s1 & s2;                                \
+            uint n1 = c1 ^ c2 ^ carry;                                         \
+            uint n2 = (c1 & c2) | ((c1 ^ c2) & carry);                         \
             [[unroll]] for (int c = 1; c < BW - 1; ++c) {                      \
                 uint bit = 1u << uint(c);                                      \
-                bool ep = (edge[M] & bit) != 0u;                               \
-                bool kl = (inside[M] & (bit >> 1)) != 0u                       \
-                    && !(ep && (edge[M] & (bit >> 1)) != 0u)                   \
-                    && (known[M] & (bit >> 1)) == 0u;                          \
-                bool kr = (inside[M] & (bit << 1)) != 0u                       \
-                    && !(ep && (edge[M] & (bit << 1)) != 0u)                   \
-                    && (known[M] & (bit << 1)) == 0u;                          \
-                bool ku = (inside[U] & bit) != 0u                              \
-                    && !(ep && (edge[U] & bit) != 0u)                          \
-                    && (known[U] & bit) == 0u;                                 \
-                bool kd = (inside[D] & bit) != 0u                              \
-                    && !(ep && (edge[D] & bit) != 0u)                          \
-                    && (known[D] & bit) == 0u;                                 \
-                uint cnt = (kl ? 1u : 0u) + (kr ? 1u : 0u) + (ku ? 1u : 0u)    \
-                    + (kd ? 1u : 0u);                                          \
-                float den = pc.w_stat + pc.w_spat * float(cnt);                \
-                float bn = pc.w_spat / den;                                    \
-                ca[CB][c] = pc.w_stat * st[M][c] / den;                        \
-                cl[CB][c] = kl ? bn : 0.0;                                     \
-                cr[CB][c] = kr ? bn : 0.0;                                     \
-                cu[CB][c] = ku ? bn : 0.0;                                     \
-                cd[CB][c] = kd ? bn : 0.0;                                     \
+                bool x0 = (n0 & bit) != 0u, x1 = (n1 & bit) != 0u;             \
+                bool x2 = (n2 & bit) != 0u;                                    \
+                float bn = x2 ? bn_of[4]                                       \
+                    : (x1 ? (x0 ? bn_of[3] : bn_of[2]) : (x0 ? bn_of[1] : bn_of[0])); \
+                float ws = x2 ? ws_of[4]                                       \
+                    : (x1 ? (x0 ? ws_of[3] : ws_of[2]) : (x0 ? ws_of[1] : ws_of[0])); \
+                ca[CB][c] = st[M][c] * ws;                                     \
+                cl[CB][c] = (kl & bit) != 0u ? bn : 0.0;                       \
+                cr[CB][c] = (kr & bit) != 0u ? bn : 0.0;                       \
+                cu[CB][c] = (ku & bit) != 0u ? bn : 0.0;                       \
+                cd[CB][c] = (kd & bit) != 0u ? bn : 0.0;                       \
             }                                                                  \
         }                                                                      \
         /* Level t + 1 of row r - 1 - t from level t's rows r - 2 - t ..      \

@@ -16,7 +16,7 @@ use crate::params::Params;
 use crate::reference::learn::FrameLearning;
 use crate::reference::Model;
 use crate::stages::{Dispatch, Push, Stage};
-use crate::vk::command::{self, Hazard};
+use crate::vk::command::{self, dispatch_size, Hazard};
 use crate::vk::memory::Buffer;
 
 /// The device buffers of a stream (the bindings of glsl/common.glsl).
@@ -969,7 +969,13 @@ impl Stream {
             stamp(St::ALL_TRANSFER, 1);
             // Edges and classification are independent: no barrier between.
             if plan.edges {
-                run.run(ctx.pipelines.edges, self.sets[0], &push);
+                if self.width % 4 == 0 {
+                    let words = push.npix.div_ceil(32);
+                    let groups = dispatch_size(words, run.workgroup, run.max_groups_x);
+                    run.run_groups(ctx.pipelines.edges4, self.sets[0], &push, groups);
+                } else {
+                    run.run(ctx.pipelines.edges, self.sets[0], &push);
+                }
             }
             stamp(St::COMPUTE_SHADER, 2);
             if plan.classify {

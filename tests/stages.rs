@@ -18,7 +18,9 @@ use riskseg::reference::{self, bnn, edges, learn, Model, OCCUPIED};
 use riskseg::stream::words;
 use riskseg::{AnnealChoice, AnnealKernel, Buf, Criterion, EngineConfig, Learning, Params, Stage};
 
-const SIZES: [(u32, u32); 5] = [(1, 1), (17, 5), (64, 3), (33, 31), (320, 240)];
+// (12, 5): width a multiple of 4 (the quad and WIDE paths) with a partial last
+// word of edge bits.
+const SIZES: [(u32, u32); 6] = [(1, 1), (17, 5), (12, 5), (64, 3), (33, 31), (320, 240)];
 const POISON: u32 = 0xFFFF_FFFF;
 const TOL: f32 = 2e-5;
 

@@ -95,6 +95,9 @@ pub struct Pipelines {
     /// multiple of 4.
     pub classify4: vk::Pipeline,
     pub learn4: vk::Pipeline,
+    /// Edges one invocation per 32-pixel word of edge bits
+    /// (glsl/edges4.comp), for widths that are a multiple of 4.
+    pub edges4: vk::Pipeline,
     /// Invocations per workgroup (specialization constant 0).
     pub workgroup: u32,
     /// The annealing kernel and its block shape.
@@ -121,6 +124,7 @@ impl Pipelines {
             learn: vk::Pipeline::null(),
             classify4: vk::Pipeline::null(),
             learn4: vk::Pipeline::null(),
+            edges4: vk::Pipeline::null(),
             workgroup,
             anneal_kernel,
         };
@@ -183,6 +187,7 @@ impl Pipelines {
         self.learn = self.pipeline(device, shaders::LEARN, &wg)?;
         self.classify4 = self.pipeline(device, shaders::CLASSIFY4, &wg)?;
         self.learn4 = self.pipeline(device, shaders::LEARN4, &wg)?;
+        self.edges4 = self.pipeline(device, shaders::EDGES4, &wg)?;
         Ok(())
     }
 
@@ -234,6 +239,7 @@ impl Pipelines {
                 self.learn,
                 self.classify4,
                 self.learn4,
+                self.edges4,
             ] {
                 device.destroy_pipeline(p, None);
             }
@@ -247,6 +253,7 @@ impl Pipelines {
         self.learn = vk::Pipeline::null();
         self.classify4 = vk::Pipeline::null();
         self.learn4 = vk::Pipeline::null();
+        self.edges4 = vk::Pipeline::null();
         self.layout = vk::PipelineLayout::null();
         self.set_layout = vk::DescriptorSetLayout::null();
     }
