@@ -24,18 +24,18 @@ void main() {
     for (uint i = 0u; i < pc.k; ++i) {
         uvec4 pq = imageLoad(protos4_t, int(i * nq + q));
         vec4 w = imageLoad(weights4_t, int(i * nq + q));
+        // Branch-free (selects, not ifs): on lavapipe an if costs mask
+        // bookkeeping on every value it assigns.
         [[unroll]] for (int c = 0; c < 4; ++c) {
-            if ((pq[c] & OCCUPIED) != 0u) {
-                ivec3 d = v[c] - unpack_rgb(pq[c]);
-                uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z);
-                float a = exp(-float(d2) * pc.inv_two_sigma2);
-                num[c] += w[c] * a;
-                den[c] += a;
-                if (d2 < best_d2[c]) {
-                    best_d2[c] = d2;
-                    best[c] = i;
-                }
-            }
+            bool occ = (pq[c] & OCCUPIED) != 0u;
+            ivec3 d = v[c] - unpack_rgb(pq[c]);
+            uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z);
+            float a = occ ? exp(-float(d2) * pc.inv_two_sigma2) : 0.0;
+            num[c] += w[c] * a;
+            den[c] += a;
+            bool better = occ && d2 < best_d2[c];
+            best_d2[c] = better ? d2 : best_d2[c];
+            best[c] = better ? i : best[c];
         }
     }
     stat4[q] = num / (den + pc.novelty);

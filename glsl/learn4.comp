@@ -53,24 +53,20 @@ void main() {
         uvec4 pq = imageLoad(protos4_t, int(i * nq + q));
         vec4 w0 = imageLoad(weights4_t, int(i * nq + q));
         precise vec4 w = w0;
+        // Branch-free (selects, not ifs): on lavapipe an if costs mask
+        // bookkeeping on every value it assigns.
         [[unroll]] for (int c = 0; c < 4; ++c) {
             bool learns = ((known >> uint(c)) & 1u) == 0u;
-            if (learns) {
-                if ((pq[c] & OCCUPIED) == 0u) {
-                    if (empty[c] == 0xFFFFFFFFu) {
-                        empty[c] = i;
-                    }
-                } else {
-                    float bonus = i == winner[c] ? bt[c] : 0.0;
-                    precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
-                    w[c] = wc;
-                    float key = eq3 ? abs(wc - 0.5) : wc;
-                    if (key < victim_key[c]) {
-                        victim_key[c] = key;
-                        victim[c] = i;
-                    }
-                }
-            }
+            bool occ = (pq[c] & OCCUPIED) != 0u;
+            float bonus = i == winner[c] ? bt[c] : 0.0;
+            precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
+            bool upd = learns && occ;
+            w[c] = upd ? wc : w0[c];
+            empty[c] = learns && !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c];
+            float key = eq3 ? abs(wc - 0.5) : wc;
+            bool better = upd && key < victim_key[c];
+            victim_key[c] = better ? key : victim_key[c];
+            victim[c] = better ? i : victim[c];
         }
         weights4[i * nq + q] = w;
     }
