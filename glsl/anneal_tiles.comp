@@ -123,30 +123,31 @@ void main() {
         bool row_in = y >= 0 && y < h;                                         \
         inside[A] = row_in ? cols_in : 0u;                                     \
         /* Flags over the linear pixel index: the row's 64-bit window. */     \
-        uint e0 = 0u, e1 = 0u, m0 = 0u, m1 = 0u;                               \
+        /* Loads are unconditional, at clamped indices, and selected after: \
+           under an if lavapipe pays mask bookkeeping. */                     \
         int first = y * w + x0;                                                \
         int wi = first >> 5; /* floor division: arithmetic shift */           \
         uint off = uint(first & 31);                                           \
-        if (row_in && wi >= 0) {                                               \
-            e0 = load_bits(uint(wi));                                          \
-            m0 = load_mask(uint(wi));                                          \
-        }                                                                      \
-        if (row_in && wi + 1 < words) {                                        \
-            e1 = load_bits(uint(wi + 1));                                      \
-            m1 = load_mask(uint(wi + 1));                                      \
-        }                                                                      \
+        uint wa = uint(clamp(wi, 0, words - 1));                               \
+        uint wb = uint(clamp(wi + 1, 0, words - 1));                           \
+        bool ok0 = row_in && wi >= 0, ok1 = row_in && wi + 1 < words;          \
+        uint e0 = load_bits(wa), m0 = load_mask(wa);                           \
+        uint e1 = load_bits(wb), m1 = load_mask(wb);                           \
+        e0 = ok0 ? e0 : 0u;                                                    \
+        m0 = ok0 ? m0 : 0u;                                                    \
+        e1 = ok1 ? e1 : 0u;                                                    \
+        m1 = ok1 ? m1 : 0u;                                                    \
         /* (e1 << 32 - off) would be undefined for off = 0. */                \
         edge[A] = off == 0u ? e0 : (e0 >> off) | (e1 << (32u - off));          \
         known[A] = off == 0u ? m0 : (m0 >> off) | (m1 << (32u - off));         \
         if (WIDE) {                                                            \
             [[unroll]] for (int q = 0; q < BW / 4; ++q) {                      \
-                vec4 a4 = vec4(0.0);                                           \
-                vec4 s4 = vec4(0.0);                                           \
-                if (((inside[A] >> uint(4 * q)) & 1u) != 0u) {                 \
-                    int i4 = (first >> 2) + q;                                 \
-                    a4 = imageLoad(src4_t, i4);                                \
-                    s4 = imageLoad(stat4_t, i4);                               \
-                }                                                              \
+                bool in4 = ((inside[A] >> uint(4 * q)) & 1u) != 0u;            \
+                int i4 = clamp((first >> 2) + q, 0, int(pc.npix >> 2) - 1);    \
+                vec4 a4 = imageLoad(src4_t, i4);                               \
+                vec4 s4 = imageLoad(stat4_t, i4);                              \
+                a4 = in4 ? a4 : vec4(0.0);                                     \
+                s4 = in4 ? s4 : vec4(0.0);                                     \
                 [[unroll]] for (int c = 0; c < 4; ++c) {                       \
                     L[0][A][4 * q + c] = a4[c];                                \
                     st[A][4 * q + c] = s4[c];                                  \
@@ -154,13 +155,12 @@ void main() {
             }                                                                  \
         } else {                                                               \
             [[unroll]] for (int c = 0; c < BW; ++c) {                          \
-                L[0][A][c] = 0.0;                                              \
-                st[A][c] = 0.0;                                                \
-                if (((inside[A] >> uint(c)) & 1u) != 0u) {                     \
-                    uint p = uint(first + c);                                  \
-                    L[0][A][c] = load_src(p);                                  \
-                    st[A][c] = load_stat(p);                                   \
-                }                                                              \
+                bool in1 = ((inside[A] >> uint(c)) & 1u) != 0u;                \
+                uint p = uint(clamp(first + c, 0, int(pc.npix) - 1));          \
+                float a1 = load_src(p);                                        \
+                float s1 = load_stat(p);                                       \
+                L[0][A][c] = in1 ? a1 : 0.0;                                   \
+                st[A][c] = in1 ? s1 : 0.0;                                     \
             }                                                                  \
         }                                                                      \
         /* Coefficients of row r - 1 (its flags above and below now known),  \
