@@ -32,7 +32,7 @@
 layout(constant_id = 1) const bool WIDE = false;
 
 #define STEPS 4
-#define TILE_W 8
+#define TILE_W 16
 #define TILE_H 64  // TILE_H + 2 STEPS rows: a multiple of the 12-row unroll
 const int BW = TILE_W + 2 * STEPS; // block width (at most 32: one word of flags)
 const int ROWS = TILE_H + 2 * STEPS;

@@ -290,7 +290,7 @@ impl Engine {
         let use_subgroup = caps.subgroup_shuffle
             && !disable_subgroups
             && matches!(kernel, AnnealKernel::Rows { .. });
-        let pipelines = match Pipelines::new(&device, workgroup, kernel, use_subgroup) {
+        let pipelines = match Pipelines::new(&device, workgroup, sg, kernel, use_subgroup) {
             Ok(p) => p,
             Err(e) => {
                 drop(allocator);

@@ -278,10 +278,12 @@ impl Stream {
             return Err(bad("more pixels than one dispatch can cover".into()));
         }
         let limits = &ctx.limits.max_compute_work_group_count;
-        let groups =
-            ctx.pipelines
-                .anneal_kernel
-                .groups(width, height, ctx.pipelines.workgroup, limits[0]);
+        let groups = ctx.pipelines.anneal_kernel.groups(
+            width,
+            height,
+            ctx.pipelines.anneal_workgroup,
+            limits[0],
+        );
         if groups.iter().zip(limits).any(|(g, max)| g > max) {
             return Err(bad(format!(
                 "the annealing dispatch needs {groups:?} workgroups, over the device's \
@@ -997,8 +999,12 @@ impl Stream {
                 } else {
                     ctx.pipelines.anneal
                 };
-                let groups =
-                    kernel.groups(self.width, self.height, run.workgroup, run.max_groups_x);
+                let groups = kernel.groups(
+                    self.width,
+                    self.height,
+                    ctx.pipelines.anneal_workgroup,
+                    run.max_groups_x,
+                );
                 for n in 0..kernel.dispatches(self.params.k_max) {
                     if n > 0 {
                         barrier(command::COMPUTE_TO_COMPUTE);

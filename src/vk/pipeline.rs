@@ -21,7 +21,7 @@ pub const PUSH_SIZE: u32 = 88;
 /// Steps and tile shape of glsl/anneal_tiles.comp (`STEPS`, `TILE_W`,
 /// `TILE_H`).
 pub const TILE_STEPS: u32 = 4;
-pub const TILE_W: u32 = 8;
+pub const TILE_W: u32 = 16;
 pub const TILE_H: u32 = 64;
 
 /// Which annealing kernel a device runs, and its block shape.
@@ -53,8 +53,8 @@ impl AnnealKernel {
         k_max.div_ceil(self.steps())
     }
 
-    /// Workgroups covering a `width` × `height` image; `workgroup` and
-    /// `max_groups_x` as for the per-pixel stages.
+    /// Workgroups covering a `width` × `height` image; `workgroup` is the
+    /// kernel's (`Pipelines::anneal_workgroup`), `max_groups_x` the device's.
     pub fn groups(&self, width: u32, height: u32, workgroup: u32, max_groups_x: u32) -> [u32; 3] {
         match *self {
             AnnealKernel::Tiles => {
@@ -100,6 +100,8 @@ pub struct Pipelines {
     pub edges4: vk::Pipeline,
     /// Invocations per workgroup (specialization constant 0).
     pub workgroup: u32,
+    /// Invocations per workgroup of the annealing kernel.
+    pub anneal_workgroup: u32,
     /// The annealing kernel and its block shape.
     pub anneal_kernel: AnnealKernel,
 }
@@ -108,9 +110,14 @@ impl Pipelines {
     /// Builds every pipeline. `use_subgroup` selects the annealing shader
     /// with subgroup shuffles (glsl/anneal.comp) over the portable one
     /// (glsl/anneal_portable.comp, which declares no subgroup capability).
+    ///
+    /// `subgroup` is the device's subgroup size, the tiles kernel's
+    /// workgroup: a small image has few tiles (80 at 320×240), which
+    /// workgroups of 64 would deal out to a CPU driver's threads unevenly.
     pub fn new(
         device: &ash::Device,
         workgroup: u32,
+        subgroup: u32,
         anneal_kernel: AnnealKernel,
         use_subgroup: bool,
     ) -> Result<Self> {
@@ -126,6 +133,10 @@ impl Pipelines {
             learn4: vk::Pipeline::null(),
             edges4: vk::Pipeline::null(),
             workgroup,
+            anneal_workgroup: match anneal_kernel {
+                AnnealKernel::Tiles => subgroup,
+                AnnealKernel::Rows { width, .. } => width,
+            },
             anneal_kernel,
         };
         // On error, destroy what was made (null handles are ignored).
@@ -172,8 +183,9 @@ impl Pipelines {
         self.classify = self.pipeline(device, shaders::CLASSIFY, &wg)?;
         self.anneal = match self.anneal_kernel {
             AnnealKernel::Tiles => {
-                self.anneal_wide = self.pipeline(device, shaders::ANNEAL_TILES, &[wg[0], 1])?;
-                self.pipeline(device, shaders::ANNEAL_TILES, &wg)?
+                let awg = self.anneal_workgroup;
+                self.anneal_wide = self.pipeline(device, shaders::ANNEAL_TILES, &[awg, 1])?;
+                self.pipeline(device, shaders::ANNEAL_TILES, &[awg])?
             }
             AnnealKernel::Rows { width, rows, halo } => {
                 let code = if use_subgroup {
