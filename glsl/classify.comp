@@ -14,14 +14,14 @@ void main() {
     uint best = 0xFFFFFFFFu;
     uint best_d2 = 0xFFFFFFFFu;
     for (uint i = 0u; i < pc.k; ++i) {
-        uint q = load_proto(i * pc.npix + p);
+        uint q = load_proto(model_index(i, p));
         if ((q & OCCUPIED) == 0u) {
             continue;
         }
         ivec3 d = v - unpack_rgb(q);
         uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z);
         float a = exp(-float(d2) * pc.inv_two_sigma2);
-        num += load_weight(i * pc.npix + p) * a;
+        num += load_weight(model_index(i, p)) * a;
         den += a;
         if (d2 < best_d2) {
             best_d2 = d2;

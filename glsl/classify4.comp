@@ -22,8 +22,8 @@ void main() {
     uvec4 best = uvec4(0xFFFFFFFFu);
     uvec4 best_d2 = uvec4(0xFFFFFFFFu);
     for (uint i = 0u; i < pc.k; ++i) {
-        uvec4 pq = imageLoad(protos4_t, int(i * nq + q));
-        vec4 w = imageLoad(weights4_t, int(i * nq + q));
+        uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
+        vec4 w = imageLoad(weights4_t, model_index4(i, q));
         // Branch-free (selects, not ifs): on lavapipe an if costs mask
         // bookkeeping on every value it assigns.
         [[unroll]] for (int c = 0; c < 4; ++c) {

@@ -102,6 +102,21 @@ uint pixel_index() {
         + gl_LocalInvocationID.x;
 }
 
+// The model's layout: prototype-major within blocks of 32 pixels, so
+// that the k prototypes (or weights) of a block are k · 128 contiguous
+// bytes. A SIMD group of lavapipe (8 lanes, 32 pixels in the quad shaders)
+// or a GPU warp reads one or two cache lines per prototype, and a
+// thread's loads form one memory stream, not k (src/stream.rs
+// `model_index`).
+uint model_index(uint i, uint p) {
+    return ((p >> 5) * pc.k + i) * 32u + (p & 31u);
+}
+
+// The same for the four-texel views: quad q holds pixels 4q .. 4q + 3.
+int model_index4(uint i, uint q) {
+    return int(((q >> 3) * pc.k + i) * 8u + (q & 7u));
+}
+
 ivec3 unpack_rgb(uint q) {
     return ivec3(int(q & 0xFFu), int((q >> 8) & 0xFFu), int((q >> 16) & 0xFFu));
 }

@@ -39,7 +39,7 @@ void main() {
     uint victim = 0xFFFFFFFFu;
     float victim_key = uintBitsToFloat(0x7F800000u); // +inf
     for (uint i = 0u; i < pc.k; ++i) {
-        uint j = i * pc.npix + p;
+        uint j = model_index(i, p);
         if ((load_proto(j) & OCCUPIED) == 0u) {
             if (empty == 0xFFFFFFFFu) {
                 empty = i;
@@ -60,7 +60,7 @@ void main() {
     if (!is_active && allowed) {
         uint i = empty != 0xFFFFFFFFu ? empty : victim;
         if (i != 0xFFFFFFFFu) {
-            uint j = i * pc.npix + p;
+            uint j = model_index(i, p);
             protos[j] = (load_frame(p) & 0x00FFFFFFu) | OCCUPIED;
             weights[j] = (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb) : pc.w_new;
         }

@@ -50,8 +50,8 @@ void main() {
     uvec4 victim = uvec4(0xFFFFFFFFu);
     vec4 victim_key = vec4(uintBitsToFloat(0x7F800000u)); // +inf
     for (uint i = 0u; i < pc.k; ++i) {
-        uvec4 pq = imageLoad(protos4_t, int(i * nq + q));
-        vec4 w0 = imageLoad(weights4_t, int(i * nq + q));
+        uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
+        vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
         precise vec4 w = w0;
         // Branch-free (selects, not ifs): on lavapipe an if costs mask
         // bookkeeping on every value it assigns.
@@ -68,7 +68,7 @@ void main() {
             victim_key[c] = better ? key : victim_key[c];
             victim[c] = better ? i : victim[c];
         }
-        weights4[i * nq + q] = w;
+        weights4[model_index4(i, q)] = w;
     }
     uvec4 f = imageLoad(frame4_t, int(q));
     [[unroll]] for (int c = 0; c < 4; ++c) {
@@ -79,8 +79,8 @@ void main() {
         if (learns && !is_active && allowed) {
             uint i = empty[c] != 0xFFFFFFFFu ? empty[c] : victim[c];
             if (i != 0xFFFFFFFFu) {
-                protos[i * pc.npix + p0 + uint(c)] = (f[c] & 0x00FFFFFFu) | OCCUPIED;
-                weights4[i * nq + q][c] =
+                protos[model_index(i, p0 + uint(c))] = (f[c] & 0x00FFFFFFu) | OCCUPIED;
+                weights4[model_index4(i, q)][c] =
                     (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb[c]) : pc.w_new;
             }
         }

@@ -225,7 +225,8 @@ fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
         // Rounded to whole quads: the annealing kernel's scalar stores go
         // through a vec4 array (glsl/anneal_tiles.comp).
         Buf::Frame | Buf::Stat | Buf::StateA | Buf::StateB => 4 * npix.next_multiple_of(4),
-        Buf::Protos | Buf::Weights => 4 * k * npix,
+        // Whole 32-pixel blocks (`model_index`).
+        Buf::Protos | Buf::Weights => 4 * k * npix.next_multiple_of(32),
         Buf::Bits | Buf::Mask => 4 * npix.div_ceil(32),
         Buf::Aux => npix,
     }
@@ -264,11 +265,11 @@ impl Stream {
             )));
         }
         let texels = u64::from(ctx.limits.max_texel_buffer_elements);
-        if k * npix > texels {
+        let model_texels = k * npix.next_multiple_of(32);
+        if model_texels > texels {
             return Err(bad(format!(
-                "the {k} prototypes per pixel take {} texels, over the device's \
-                 maxTexelBufferElements of {texels}",
-                k * npix
+                "the {k} prototypes per pixel take {model_texels} texels, over the \
+                 device's maxTexelBufferElements of {texels}"
             )));
         }
         let wg = u64::from(ctx.pipelines.workgroup);
@@ -1142,13 +1143,19 @@ impl Stream {
         Ok(())
     }
 
-    /// Reads the model (prototypes and weights) back from the GPU.
+    /// Reads the model (prototypes and weights) back from the GPU, in the
+    /// reference's layout (prototype-major over all pixels).
     pub fn model(&mut self) -> Result<Model> {
         let (n, k) = (self.npix(), self.params.k as usize);
-        let protos = words(&self.read_buffer(Buf::Protos)?)[..n * k].to_vec();
-        let weights = words(&self.read_buffer(Buf::Weights)?)[..n * k]
-            .iter()
-            .map(|w| f32::from_bits(*w))
+        let from_device = |dev: &[u32]| -> Vec<u32> {
+            (0..k)
+                .flat_map(|i| (0..n).map(move |p| dev[model_index(i, p, k)]))
+                .collect()
+        };
+        let protos = from_device(&words(&self.read_buffer(Buf::Protos)?));
+        let weights = from_device(&words(&self.read_buffer(Buf::Weights)?))
+            .into_iter()
+            .map(f32::from_bits)
             .collect();
         Ok(Model {
             npix: n,
@@ -1172,11 +1179,25 @@ impl Stream {
                 got: model.protos.len().min(model.weights.len()),
             });
         }
-        let p: Vec<u8> = model.protos.iter().flat_map(|w| w.to_le_bytes()).collect();
-        let w: Vec<u8> = model.weights.iter().flat_map(|w| w.to_le_bytes()).collect();
+        let to_device = |words: &mut dyn Iterator<Item = u32>| -> Vec<u8> {
+            let mut dev = vec![0u32; k * n.next_multiple_of(32)];
+            for (j, word) in words.enumerate() {
+                dev[model_index(j / n, j % n, k)] = word;
+            }
+            dev.iter().flat_map(|w| w.to_le_bytes()).collect()
+        };
+        let p = to_device(&mut model.protos.iter().copied());
+        let w = to_device(&mut model.weights.iter().map(|w| w.to_bits()));
         self.write_buffer(Buf::Protos, &p)?;
         self.write_buffer(Buf::Weights, &w)
     }
+}
+
+/// Where prototype (or weight) `i` of pixel `p` lies in the device's model
+/// buffers, `k` prototypes per pixel: prototype-major within blocks of 32
+/// pixels (glsl/common.glsl `model_index`).
+pub fn model_index(i: usize, p: usize, k: usize) -> usize {
+    ((p >> 5) * k + i) * 32 + (p & 31)
 }
 
 /// Little-endian bytes as `u32` words.
