@@ -9,9 +9,10 @@
 // (one step) of row r - 1, level 2 of row r - 2, and so on to level STEPS of
 // row r - STEPS, which is final and stored if it is a tile row. Each level
 // keeps only its last three rows, and the minimizer coefficients only the
-// STEPS rows still to be stepped, so the working set is a few rows of
-// registers (about 18 KB per SIMD group on lavapipe, against 48 KB for
-// stepping a whole 16 x 16 block) and stays in the first-level cache.
+// STEPS rows still to be stepped, so the working set is a few rows (840
+// floats a lane, 27 KB per 8-lane SIMD group on lavapipe, against 56 KB
+// for stepping a whole 16 x 16 block at once) and fits the first-level
+// cache.
 // Level t is exact on block columns [t, BW - t), as every neighbor it read
 // was exact; after STEPS levels the tile's TILE_W middle columns are.
 //
