@@ -4,7 +4,7 @@
 //! Per frame: edges (a Scharr-weighted Sobel, eq. 8 couplings), a
 //! background-modeling neural network (BNN) classification, spatial
 //! coherence by deterministic annealing, and conditional learning. Every
-//! shader has a plain-Rust twin in [`reference`], the executable
+//! shader has a plain-Rust twin in [`reference`](mod@reference), the executable
 //! specification; docs/algorithm.md gives the math.
 //!
 //! ```no_run

@@ -13,7 +13,9 @@
 //!
 //! The shaders compute s* as a(n) + Σ_{m∈C(n)} b(n)·s(m) with
 //! a = w_stat·stat/D and b = w_spat/D, D = w_stat + w_spat·|C(n)|, made once
-//! per pixel and dispatch (no division per step); so does this twin.
+//! per pixel and dispatch (no division per step); so does this twin. The
+//! tiles kernel looks b and w_stat/D up by |C(n)| and forms a as
+//! stat·(w_stat/D), one rounding away from this (within the tests' 2e-5).
 
 use super::edges::{coupled, is_edge};
 use crate::params::Params;
