@@ -72,7 +72,7 @@ pub enum AnnealChoice {
     /// Per-invocation tiles on CPU devices, shared-memory rows on GPUs.
     #[default]
     Auto,
-    /// glsl/anneal_tiles.comp: each invocation alone on an 8 × 8 tile.
+    /// glsl/anneal_tiles.comp: each invocation alone on a 16 × 64 tile.
     Tiles,
     /// glsl/anneal.comp (or anneal_portable.comp without subgroups):
     /// workgroup rows exchanging neighbors through shuffles and shared memory.
