@@ -83,6 +83,8 @@ layout(set = 0, binding = 17, rgba32ui) readonly uniform uimageBuffer protos4_t;
 layout(set = 0, binding = 18, rgba32f) readonly uniform imageBuffer weights4_t;
 layout(set = 0, binding = 19, rgba32f) readonly uniform imageBuffer src4_t;
 layout(set = 0, binding = 20, rgba32f) readonly uniform imageBuffer stat4_t;
+// The aux bytes, four to a texel.
+layout(set = 0, binding = 21, r32ui) readonly uniform uimageBuffer aux_t;
 
 uint load_frame(uint i) { return imageLoad(frame_t, int(i)).r; }
 uint load_proto(uint i) { return imageLoad(protos_t, int(i)).r; }
@@ -91,6 +93,8 @@ uint load_bits(uint i) { return imageLoad(bits_t, int(i)).r; }
 float load_stat(uint i) { return imageLoad(stat_t, int(i)).r; }
 float load_src(uint i) { return imageLoad(src_t, int(i)).r; }
 uint load_mask(uint i) { return imageLoad(mask_t, int(i)).r; }
+uint load_aux4(uint q) { return imageLoad(aux_t, int(q)).r; } // pixels 4q .. 4q + 3
+uint load_aux(uint p) { return (load_aux4(p >> 2) >> (8u * (p & 3u))) & 0xFFu; }
 
 // p(obstacle) written for a known (masked) pixel.
 const float KNOWN = -1.0;

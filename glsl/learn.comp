@@ -27,7 +27,7 @@ void main() {
         po = 1.0 / (1.0 + exp(-z));
     }
     dst[p] = po;
-    uint a = uint(aux[p]);
+    uint a = load_aux(p);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
     bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
     // `precise`: no fused multiply-add, so the update is bit-identical to

@@ -19,7 +19,7 @@ void main() {
     // The four mask bits share a word (4q .. 4q + 3 never cross a multiple of 32).
     uint known = (load_mask(p0 >> 5) >> (p0 & 31u)) & 0xFu;
     vec4 pb = imageLoad(src4_t, int(q));
-    uint auxw = aux4[q];
+    uint auxw = load_aux4(q);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
     bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
 

@@ -202,8 +202,9 @@ const U4: vk::Format = vk::Format::R32G32B32A32_UINT;
 const F4: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
 /// The texel views the shaders load through: one-texel views of every
-/// buffer but `Aux`, four-texel views of those the quad shaders read.
-const TEXEL_VIEWS: [(Buf, vk::Format); 14] = [
+/// buffer (`Aux` four bytes to a texel), four-texel views of those the quad
+/// shaders read.
+const TEXEL_VIEWS: [(Buf, vk::Format); 15] = [
     (Buf::Frame, U1),
     (Buf::Protos, U1),
     (Buf::Weights, F1),
@@ -218,6 +219,7 @@ const TEXEL_VIEWS: [(Buf, vk::Format); 14] = [
     (Buf::Stat, F4),
     (Buf::StateA, F4),
     (Buf::StateB, F4),
+    (Buf::Aux, U1),
 ];
 
 fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
@@ -437,6 +439,7 @@ impl Stream {
                 (Buf::Weights, F4),
                 (src, F4),
                 (Buf::Stat, F4),
+                (Buf::Aux, U1),
             ]
             .iter()
             .map(|&(b, f)| [view(b, f)])

@@ -14,7 +14,7 @@ pub const BINDINGS: u32 = 9;
 /// `BINDINGS + TEXEL_BINDINGS - 1`: the views the shaders load through
 /// (glsl/common.glsl `*_t`). On lavapipe an image load costs a quarter of
 /// a storage-buffer load (docs/performance.md).
-pub const TEXEL_BINDINGS: u32 = 12;
+pub const TEXEL_BINDINGS: u32 = 13;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
 pub const PUSH_SIZE: u32 = 88;
 
