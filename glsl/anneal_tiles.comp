@@ -37,7 +37,7 @@ layout(constant_id = 1) const bool WIDE = false;
 #define TILE_H 64  // TILE_H + 2 STEPS rows: a multiple of the 12-row unroll
 const int BW = TILE_W + 2 * STEPS; // block width (at most 32: one word of flags)
 const int ROWS = TILE_H + 2 * STEPS;
-#if STEPS != 4 || (TILE_W % 4) != 0 || ((TILE_H + 2 * STEPS) % 12) != 0
+#if STEPS != 4 || (TILE_W % 4) != 0 || ((TILE_H + 2 * STEPS) % 4) != 0
 #error "the slot arithmetic below assumes 4 steps, 4-column groups and 12 | rows"
 #endif
 
@@ -81,12 +81,12 @@ void main() {
     }
 
     // Level t's last three rows, slot = row mod 3 (L[0]: the input).
-    float L[STEPS][3][BW];
+    float L[STEPS][4][BW];
     // Row flags (bit c: column c) and p(b|v), slot = row mod 3.
-    uint inside[3];
-    uint edge[3];
-    uint known[3];
-    float st[3][BW];
+    uint inside[4];
+    uint edge[4];
+    uint known[4];
+    float st[4][BW];
     // Minimizer coefficients s* = a + Σ coupled b·s(m) of the rows still to
     // be stepped, slot = row mod 4 (src/reference/anneal.rs).
     float ca[4][BW];
@@ -94,7 +94,7 @@ void main() {
     float cr[4][BW];
     float cu[4][BW];
     float cd[4][BW];
-    [[unroll]] for (int i = 0; i < 3; ++i) {
+    [[unroll]] for (int i = 0; i < 4; ++i) {
         inside[i] = 0u;
         edge[i] = 0u;
         known[i] = 0u;
@@ -117,12 +117,12 @@ void main() {
 
 // Block row R0 + K, with A = its slot mod 3 and B = its slot mod 4 (both
 // literals, so every index below is constant).
-#define ROW(K, A, B)                                                           \
+#define ROW(K, B)                                                              \
     {                                                                          \
         int r = R0 + K;                                                        \
         int y = y0 + r;                                                        \
         bool row_in = y >= 0 && y < h;                                         \
-        inside[A] = row_in ? cols_in : 0u;                                     \
+        inside[B] = row_in ? cols_in : 0u;                                     \
         /* Flags over the linear pixel index: the row's 64-bit window. */     \
         /* Loads are unconditional, at clamped indices, and selected after: \
            under an if lavapipe pays mask bookkeeping. */                     \
@@ -139,29 +139,29 @@ void main() {
         e1 = ok1 ? e1 : 0u;                                                    \
         m1 = ok1 ? m1 : 0u;                                                    \
         /* (e1 << 32 - off) would be undefined for off = 0. */                \
-        edge[A] = off == 0u ? e0 : (e0 >> off) | (e1 << (32u - off));          \
-        known[A] = off == 0u ? m0 : (m0 >> off) | (m1 << (32u - off));         \
+        edge[B] = off == 0u ? e0 : (e0 >> off) | (e1 << (32u - off));          \
+        known[B] = off == 0u ? m0 : (m0 >> off) | (m1 << (32u - off));         \
         if (WIDE) {                                                            \
             [[unroll]] for (int q = 0; q < BW / 4; ++q) {                      \
-                bool in4 = ((inside[A] >> uint(4 * q)) & 1u) != 0u;            \
+                bool in4 = ((inside[B] >> uint(4 * q)) & 1u) != 0u;            \
                 int i4 = clamp((first >> 2) + q, 0, int(pc.npix >> 2) - 1);    \
                 vec4 a4 = imageLoad(src4_t, i4);                               \
                 vec4 s4 = imageLoad(stat4_t, i4);                              \
                 a4 = in4 ? a4 : vec4(0.0);                                     \
                 s4 = in4 ? s4 : vec4(0.0);                                     \
                 [[unroll]] for (int c = 0; c < 4; ++c) {                       \
-                    L[0][A][4 * q + c] = a4[c];                                \
-                    st[A][4 * q + c] = s4[c];                                  \
+                    L[0][B][4 * q + c] = a4[c];                                \
+                    st[B][4 * q + c] = s4[c];                                  \
                 }                                                              \
             }                                                                  \
         } else {                                                               \
             [[unroll]] for (int c = 0; c < BW; ++c) {                          \
-                bool in1 = ((inside[A] >> uint(c)) & 1u) != 0u;                \
+                bool in1 = ((inside[B] >> uint(c)) & 1u) != 0u;                \
                 uint p = uint(clamp(first + c, 0, int(pc.npix) - 1));          \
                 float a1 = load_src(p);                                        \
                 float s1 = load_stat(p);                                       \
-                L[0][A][c] = in1 ? a1 : 0.0;                                   \
-                st[A][c] = in1 ? s1 : 0.0;                                     \
+                L[0][B][c] = in1 ? a1 : 0.0;                                   \
+                st[B][c] = in1 ? s1 : 0.0;                                     \
             }                                                                  \
         }                                                                      \
         /* Coefficients of row r - 1 (its flags above and below now known),  \
@@ -170,7 +170,7 @@ void main() {
            bit mask per direction for the whole row, their per-column count   \
            as three bit planes, and D = w_stat + w_spat·count looked up. */   \
         {                                                                      \
-            const int U = (A + 1) % 3, M = (A + 2) % 3, D = A; /* r-2, r-1, r */ \
+            const int U = (B + 2) % 4, M = (B + 3) % 4, D = B; /* r-2, r-1, r */ \
             const int CB = (B + 3) % 4;                                        \
             uint eM = edge[M];                                                 \
             uint kl = (inside[M] << 1) & ~(eM & (eM << 1)) & ~(known[M] << 1); \
@@ -198,12 +198,12 @@ void main() {
         }                                                                      \
         /* Level t + 1 of row r - 1 - t from level t's rows r - 2 - t ..      \
            r - t; the last level is row r - STEPS, final. */                  \
-        LEVEL(0, (A + 1) % 3, (A + 2) % 3, A, (B + 3) % 4)                     \
-        LEVEL(1, A, (A + 1) % 3, (A + 2) % 3, (B + 2) % 4)                     \
-        LEVEL(2, (A + 2) % 3, A, (A + 1) % 3, (B + 1) % 4)                     \
+        LEVEL(0, (B + 2) % 4, (B + 3) % 4, B, (B + 3) % 4)                     \
+        LEVEL(1, (B + 1) % 4, (B + 2) % 4, (B + 3) % 4, (B + 2) % 4)           \
+        LEVEL(2, B, (B + 1) % 4, (B + 2) % 4, (B + 1) % 4)                     \
         {                                                                      \
             /* Level 4: row r - 4 from level 3's rows r - 5, r - 4, r - 3. */ \
-            const int U = (A + 1) % 3, M = (A + 2) % 3, D = A;                 \
+            const int U = (B + 3) % 4, M = B, D = (B + 1) % 4;                 \
             const int CB = B;                                                  \
             float o[BW];                                                       \
             [[unroll]] for (int c = STEPS; c < BW - STEPS; ++c) {              \
@@ -251,18 +251,10 @@ void main() {
         }                                                                      \
     }
 
-    for (int R0 = 0; R0 < ROWS; R0 += 12) {
-        ROW(0, 0, 0)
-        ROW(1, 1, 1)
-        ROW(2, 2, 2)
-        ROW(3, 0, 3)
-        ROW(4, 1, 0)
-        ROW(5, 2, 1)
-        ROW(6, 0, 2)
-        ROW(7, 1, 3)
-        ROW(8, 2, 0)
-        ROW(9, 0, 1)
-        ROW(10, 1, 2)
-        ROW(11, 2, 3)
+    for (int R0 = 0; R0 < ROWS; R0 += 4) {
+        ROW(0, 0)
+        ROW(1, 1)
+        ROW(2, 2)
+        ROW(3, 3)
     }
 }
