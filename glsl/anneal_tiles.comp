@@ -8,20 +8,23 @@
 // level 0 (the dispatch's input) of row r, which lets it compute level 1
 // (one step) of row r - 1, level 2 of row r - 2, and so on to level STEPS of
 // row r - STEPS, which is final and stored if it is a tile row. Each level
-// keeps only its last three rows, and the minimizer coefficients only the
-// STEPS rows still to be stepped, so the working set is a few rows (840
-// floats a lane, 27 KB per 8-lane SIMD group on lavapipe, against 56 KB
-// for stepping a whole 16 x 16 block at once) and fits the first-level
-// cache.
+// keeps only its last rows (three are needed, four kept), and the
+// minimizer coefficients only the STEPS rows still to be stepped, so the
+// working set is a few rows (about 960 floats a lane, 31 KB per 8-lane
+// SIMD group on lavapipe, against 56 KB for stepping a whole 16 x 16 block
+// at once).
 // Level t is exact on block columns [t, BW - t), as every neighbor it read
 // was exact; after STEPS levels the tile's TILE_W middle columns are.
 //
 // There is no shared memory, barrier or subgroup operation: on a CPU
 // driver the SIMD lanes are invocations, so lanes on separate tiles run the
-// same straight-line code. The row loop is unrolled by 12, a multiple of
-// the 3 state slots and of the 4 coefficient slots, so that every array
-// index is a constant and the arrays live in registers (or whole-vector
-// spill slots), not in indexed memory.
+// same straight-line code. The row loop is unrolled by 4, the number of
+// slots of every row window (slot = row mod 4), so that every array index
+// is a constant and the arrays live in registers (or whole-vector spill
+// slots), not in indexed memory. Four slots for the state too (three
+// would do) keep the unrolled body at a third of the 12 rows that mod-3
+// state slots would need: the kernel is bound by fetching its own
+// instructions as much as by arithmetic.
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD // dst as vec4[] (the WIDE stores); scalar stores address one component
 #include "common.glsl"
@@ -34,11 +37,11 @@ layout(constant_id = 1) const bool WIDE = false;
 
 #define STEPS 4
 #define TILE_W 16
-#define TILE_H 64  // TILE_H + 2 STEPS rows: a multiple of the 12-row unroll
+#define TILE_H 64  // TILE_H + 2 STEPS rows: a multiple of the 4-row unroll
 const int BW = TILE_W + 2 * STEPS; // block width (at most 32: one word of flags)
 const int ROWS = TILE_H + 2 * STEPS;
 #if STEPS != 4 || (TILE_W % 4) != 0 || ((TILE_H + 2 * STEPS) % 4) != 0
-#error "the slot arithmetic below assumes 4 steps, 4-column groups and 12 | rows"
+#error "the slot arithmetic below assumes 4 steps, 4-column groups and 4 | rows"
 #endif
 
 void main() {
@@ -80,9 +83,9 @@ void main() {
         ws_of[n] = pc.w_stat / den;
     }
 
-    // Level t's last three rows, slot = row mod 3 (L[0]: the input).
+    // Level t's last four rows, slot = row mod 4 (L[0]: the input).
     float L[STEPS][4][BW];
-    // Row flags (bit c: column c) and p(b|v), slot = row mod 3.
+    // Row flags (bit c: column c) and p(b|v), slot = row mod 4.
     uint inside[4];
     uint edge[4];
     uint known[4];
@@ -115,8 +118,8 @@ void main() {
         }
     }
 
-// Block row R0 + K, with A = its slot mod 3 and B = its slot mod 4 (both
-// literals, so every index below is constant).
+// Block row R0 + K, with B = its slot, row mod 4 (a literal, so every
+// index below is constant).
 #define ROW(K, B)                                                              \
     {                                                                          \
         int r = R0 + K;                                                        \
@@ -238,7 +241,7 @@ void main() {
 
 // Level T + 1 of one row from level T's rows in slots SU (above), SM (the
 // row) and SD (below) with the row's coefficients in slot CB; the result
-// goes to level T + 1's slot SM (the row's own slot mod 3).
+// goes to level T + 1's slot SM (the row's own slot).
 #define LEVEL(T, SU, SM, SD, CB)                                               \
     {                                                                          \
         [[unroll]] for (int c = T + 1; c < BW - 1 - T; ++c) {                  \
