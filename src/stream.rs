@@ -24,9 +24,10 @@ use crate::vk::memory::Buffer;
 pub enum Buf {
     /// Frame, packed RGBA8, 4 B/px.
     Frame = 0,
-    /// Prototypes, packed RGBA8, prototype-major, 4k B/px.
+    /// Prototypes, packed RGBA8, prototype-major within 32-pixel blocks
+    /// ([`model_index`]), 4k B/px.
     Protos = 1,
-    /// Weights, f32, prototype-major, 4k B/px.
+    /// Weights, f32, laid out as the prototypes, 4k B/px.
     Weights = 2,
     /// Edge flags, 1 bit/px.
     Bits = 3,
