@@ -120,23 +120,20 @@ pub(crate) struct Dispatch<'a> {
 
 impl Dispatch<'_> {
     /// Binds `pipeline` and `set`, pushes `push`, dispatches one invocation
-    /// per pixel.
+    /// per `per_invocation` pixels (1; 4 for the quad shaders, whose
+    /// `push.npix` is a multiple of 4; 32 for edges4, one per bit word).
     ///
     /// # Safety
     /// `cb` must be recording; handles must be valid and compatible.
-    pub unsafe fn run(&self, pipeline: vk::Pipeline, set: vk::DescriptorSet, push: &Push) {
-        let groups = dispatch_size(push.npix, self.workgroup, self.max_groups_x);
-        // SAFETY: forwarded from the caller.
-        unsafe { self.run_groups(pipeline, set, push, groups) }
-    }
-
-    /// Binds and pushes as `run`, dispatching one invocation per four
-    /// pixels (the quad shaders; `push.npix` a multiple of 4).
-    ///
-    /// # Safety
-    /// As `run`.
-    pub unsafe fn run_quads(&self, pipeline: vk::Pipeline, set: vk::DescriptorSet, push: &Push) {
-        let groups = dispatch_size(push.npix / 4, self.workgroup, self.max_groups_x);
+    pub unsafe fn run(
+        &self,
+        pipeline: vk::Pipeline,
+        set: vk::DescriptorSet,
+        push: &Push,
+        per_invocation: u32,
+    ) {
+        let items = push.npix.div_ceil(per_invocation);
+        let groups = dispatch_size(items, self.workgroup, self.max_groups_x);
         // SAFETY: forwarded from the caller.
         unsafe { self.run_groups(pipeline, set, push, groups) }
     }

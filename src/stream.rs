@@ -16,8 +16,9 @@ use crate::params::Params;
 use crate::reference::learn::FrameLearning;
 use crate::reference::Model;
 use crate::stages::{Dispatch, Push, Stage};
-use crate::vk::command::{self, dispatch_size, Hazard};
+use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
+use crate::vk::pipeline::{BINDINGS, TEXEL_BINDINGS};
 
 /// The device buffers of a stream (the bindings of glsl/common.glsl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -223,6 +224,24 @@ const TEXEL_VIEWS: [(Buf, vk::Format); 15] = [
     (Buf::Aux, U1),
 ];
 
+/// The texel bindings in glsl/common.glsl order, from binding
+/// `BINDINGS`; `StateA` stands for the set's `src`, as at storage binding 5.
+const TEXEL_BINDING_ORDER: [(Buf, vk::Format); TEXEL_BINDINGS as usize] = [
+    (Buf::Frame, U1),
+    (Buf::Protos, U1),
+    (Buf::Weights, F1),
+    (Buf::Bits, U1),
+    (Buf::Stat, F1),
+    (Buf::StateA, F1),
+    (Buf::Mask, U1),
+    (Buf::Frame, U4),
+    (Buf::Protos, U4),
+    (Buf::Weights, F4),
+    (Buf::StateA, F4),
+    (Buf::Stat, F4),
+    (Buf::Aux, U1),
+];
+
 fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
     match buf {
         // Rounded to whole quads: the annealing kernel's scalar stores go
@@ -388,10 +407,10 @@ impl Stream {
         let sizes = [
             vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_BUFFER)
-                .descriptor_count(3 * crate::vk::pipeline::BINDINGS),
+                .descriptor_count(3 * BINDINGS),
             vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_TEXEL_BUFFER)
-                .descriptor_count(3 * crate::vk::pipeline::TEXEL_BINDINGS),
+                .descriptor_count(3 * TEXEL_BINDINGS),
         ];
         let info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(3)
@@ -426,26 +445,10 @@ impl Stream {
                         .range(vk::WHOLE_SIZE)]
                 })
                 .collect();
-            // Texel bindings in glsl/common.glsl order, from binding 9.
-            let texel: Vec<[vk::BufferView; 1]> = [
-                (Buf::Frame, U1),
-                (Buf::Protos, U1),
-                (Buf::Weights, F1),
-                (Buf::Bits, U1),
-                (Buf::Stat, F1),
-                (src, F1),
-                (Buf::Mask, U1),
-                (Buf::Frame, U4),
-                (Buf::Protos, U4),
-                (Buf::Weights, F4),
-                (src, F4),
-                (Buf::Stat, F4),
-                (Buf::Aux, U1),
-            ]
-            .iter()
-            .map(|&(b, f)| [view(b, f)])
-            .collect();
-            debug_assert_eq!(texel.len() as u32, crate::vk::pipeline::TEXEL_BINDINGS);
+            let texel: Vec<[vk::BufferView; 1]> = TEXEL_BINDING_ORDER
+                .iter()
+                .map(|&(b, f)| [view(if b == Buf::StateA { src } else { b }, f)])
+                .collect();
             let mut writes: Vec<_> = infos
                 .iter()
                 .enumerate()
@@ -460,7 +463,7 @@ impl Stream {
             writes.extend(texel.iter().enumerate().map(|(i, view)| {
                 vk::WriteDescriptorSet::default()
                     .dst_set(*set)
-                    .dst_binding(crate::vk::pipeline::BINDINGS + i as u32)
+                    .dst_binding(BINDINGS + i as u32)
                     .descriptor_type(vk::DescriptorType::STORAGE_TEXEL_BUFFER)
                     .texel_buffer_view(view)
             }));
@@ -977,19 +980,17 @@ impl Stream {
             // Edges and classification are independent: no barrier between.
             if plan.edges {
                 if self.width % 4 == 0 {
-                    let words = push.npix.div_ceil(32);
-                    let groups = dispatch_size(words, run.workgroup, run.max_groups_x);
-                    run.run_groups(ctx.pipelines.edges4, self.sets[0], &push, groups);
+                    run.run(ctx.pipelines.edges4, self.sets[0], &push, 32);
                 } else {
-                    run.run(ctx.pipelines.edges, self.sets[0], &push);
+                    run.run(ctx.pipelines.edges, self.sets[0], &push, 1);
                 }
             }
             stamp(St::COMPUTE_SHADER, 2);
             if plan.classify {
                 if quads {
-                    run.run_quads(ctx.pipelines.classify4, self.sets[0], &push);
+                    run.run(ctx.pipelines.classify4, self.sets[0], &push, 4);
                 } else {
-                    run.run(ctx.pipelines.classify, self.sets[0], &push);
+                    run.run(ctx.pipelines.classify, self.sets[0], &push, 1);
                 }
             }
             stamp(St::COMPUTE_SHADER, 3);
@@ -1028,9 +1029,9 @@ impl Stream {
             stamp(St::COMPUTE_SHADER, 4);
             if plan.learn {
                 if quads {
-                    run.run_quads(ctx.pipelines.learn4, self.sets[learn_set], &push);
+                    run.run(ctx.pipelines.learn4, self.sets[learn_set], &push, 4);
                 } else {
-                    run.run(ctx.pipelines.learn, self.sets[learn_set], &push);
+                    run.run(ctx.pipelines.learn, self.sets[learn_set], &push, 1);
                 }
             }
             stamp(St::COMPUTE_SHADER, 5);
