@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# A/B timing of two riskseg binaries on this machine, alternating A B A B …
+# so that both see the same drift of a shared VM (docs/performance.md,
+# "What each optimization moved"). Prints every run, then the medians of
+# fps and of each stage's GPU ms; compare a stage by its ratio to a stage
+# neither binary changed.
+#
+#   scripts/ab.sh BIN_A BIN_B [ROUNDS=4] [SIZE=1920x1080] [FRAMES=8]
+#
+# Synthetic frames of `riskseg bench`; build B with CARGO_TARGET_DIR set
+# elsewhere, or copy target/release/riskseg aside between builds.
+set -euo pipefail
+A=$1
+B=$2
+ROUNDS=${3:-4}
+SIZE=${4:-1920x1080}
+FRAMES=${5:-8}
+for _ in $(seq "$ROUNDS"); do
+    for v in A B; do
+        bin=$A
+        [ "$v" = B ] && bin=$B
+        "$bin" bench --size "$SIZE" --frames "$FRAMES" --json 2>/dev/null |
+            python3 -c "import json, sys
+d = json.load(sys.stdin)[0]
+print('$v', round(d['fps'], 2), ' '.join(f'{k}={d[\"gpu_ms\"][k]:.2f}' for k in ('edges', 'classify', 'anneal', 'learn', 'total')))"
+    done
+done | tee /dev/stderr | python3 -c "import statistics as st, sys
+rows = {}
+for line in sys.stdin:
+    v, fps, *kv = line.split()
+    rows.setdefault(v, []).append((float(fps), dict((k, float(x)) for k, x in (p.split('=') for p in kv))))
+for v, rs in sorted(rows.items()):
+    med = {k: st.median(r[1][k] for r in rs) for k in rs[0][1]}
+    print(v, 'median fps', round(st.median(r[0] for r in rs), 2), ' '.join(f'{k}={m:.2f}' for k, m in med.items()))"
