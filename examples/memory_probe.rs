@@ -185,6 +185,17 @@ fn kernels() -> Vec<Kernel> {
             per_invocation: 4,
             bda: false,
         },
+        Kernel {
+            name: "rmw_texel4_load_texel4_store",
+            src: "layout(binding = 0, rgba32f) readonly uniform imageBuffer wt;\n\
+                  layout(binding = 1, rgba32f) writeonly uniform imageBuffer wo;\n\
+                  void main() { uint p = gl_GlobalInvocationID.x; uint nq = pc.npix / 4u;\n\
+                  [[unroll]] for (uint i = 0u; i < 10u; ++i) { uint j = i * nq + p; imageStore(wo, int(j), imageLoad(wt, int(j)) * 0.99 + 0.001); } }"
+                .into(),
+            binds: vec![(st, 1, F::R32G32B32A32_SFLOAT), (st, 1, F::R32G32B32A32_SFLOAT)],
+            per_invocation: 4,
+            bda: false,
+        },
     ]
 }
 

@@ -62,6 +62,16 @@ layout(std430, set = 0, binding = 7) buffer Aux { uint8_t aux[]; };
 #endif
 // Known pixels (the robot, from the caller's mask), one bit per pixel.
 layout(std430, set = 0, binding = 8) readonly buffer Mask { uint mask[]; };
+// Prototype replacement, gathered by learn4.comp and done by replace4.comp
+// (src/stream.rs `Buf::Replace`): the quads with a pixel to replace, and
+// the indirect dispatch {x, y, z} over them, their count, and the count
+// being gathered (replace_args.comp moves it over and zeroes it).
+layout(std430, set = 0, binding = 9) buffer Replace { uint replace_list[]; };
+layout(std430, set = 0, binding = 10) buffer ReplaceArgs {
+    uint replace_groups[3];
+    uint replace_count;
+    uint replace_accum;
+};
 
 // The same buffers as read-only storage texel buffers (src/stream.rs
 // TEXEL_VIEWS): every load goes through these, every store through the
@@ -69,22 +79,22 @@ layout(std430, set = 0, binding = 8) readonly buffer Mask { uint mask[]; };
 // cost of a storage-buffer load, which runs a per-lane loop with a branch
 // per lane (docs/performance.md). A shader never loads a value it stored
 // in the same dispatch.
-layout(set = 0, binding = 9, r32ui) readonly uniform uimageBuffer frame_t;
-layout(set = 0, binding = 10, r32ui) readonly uniform uimageBuffer protos_t;
-layout(set = 0, binding = 11, r32f) readonly uniform imageBuffer weights_t;
-layout(set = 0, binding = 12, r32ui) readonly uniform uimageBuffer bits_t;
-layout(set = 0, binding = 13, r32f) readonly uniform imageBuffer stat_t;
-layout(set = 0, binding = 14, r32f) readonly uniform imageBuffer src_t;
-layout(set = 0, binding = 15, r32ui) readonly uniform uimageBuffer mask_t;
+layout(set = 0, binding = 11, r32ui) readonly uniform uimageBuffer frame_t;
+layout(set = 0, binding = 12, r32ui) readonly uniform uimageBuffer protos_t;
+layout(set = 0, binding = 13, r32f) readonly uniform imageBuffer weights_t;
+layout(set = 0, binding = 14, r32ui) readonly uniform uimageBuffer bits_t;
+layout(set = 0, binding = 15, r32f) readonly uniform imageBuffer stat_t;
+layout(set = 0, binding = 16, r32f) readonly uniform imageBuffer src_t;
+layout(set = 0, binding = 17, r32ui) readonly uniform uimageBuffer mask_t;
 
 // Four-texel views of the same buffers, for the quad shaders.
-layout(set = 0, binding = 16, rgba32ui) readonly uniform uimageBuffer frame4_t;
-layout(set = 0, binding = 17, rgba32ui) readonly uniform uimageBuffer protos4_t;
-layout(set = 0, binding = 18, rgba32f) readonly uniform imageBuffer weights4_t;
-layout(set = 0, binding = 19, rgba32f) readonly uniform imageBuffer src4_t;
-layout(set = 0, binding = 20, rgba32f) readonly uniform imageBuffer stat4_t;
+layout(set = 0, binding = 18, rgba32ui) readonly uniform uimageBuffer frame4_t;
+layout(set = 0, binding = 19, rgba32ui) readonly uniform uimageBuffer protos4_t;
+layout(set = 0, binding = 20, rgba32f) readonly uniform imageBuffer weights4_t;
+layout(set = 0, binding = 21, rgba32f) readonly uniform imageBuffer src4_t;
+layout(set = 0, binding = 22, rgba32f) readonly uniform imageBuffer stat4_t;
 // The aux bytes, four to a texel.
-layout(set = 0, binding = 21, r32ui) readonly uniform uimageBuffer aux_t;
+layout(set = 0, binding = 23, r32ui) readonly uniform uimageBuffer aux_t;
 
 uint load_frame(uint i) { return imageLoad(frame_t, int(i)).r; }
 uint load_proto(uint i) { return imageLoad(protos_t, int(i)).r; }

@@ -1,8 +1,15 @@
 #version 460
-// Stage 4, four pixels per invocation (pixel count a multiple of 4): the
-// same function as learn.comp, per pixel, with the loads of four pixels
-// and the weight and output stores merged into one; a prototype
-// replacement stays a per-pixel store. Twin: src/reference/learn.rs.
+// Stage 4, four pixels per invocation (pixel count a multiple of 4): with
+// replace4.comp, the same function as learn.comp, per pixel, with the
+// loads of four pixels and the weight and output stores merged into one.
+// Twin: src/reference/learn.rs.
+//
+// This pass updates the weights and writes the output; a quad with a pixel
+// that replaces a prototype (not active, allowed to replace: a few percent
+// of the quads once the model has formed) is appended to a list, and
+// replace4.comp picks the slot and stores the prototype for those alone.
+// On lavapipe both sides of an if run, so the victim search and the
+// replacement stores cost every quad when done here (docs/performance.md).
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
@@ -46,9 +53,6 @@ void main() {
         uint a = (auxw >> (8u * uint(c))) & 0xFFu;
         winner[c] = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
     }
-    uvec4 empty = uvec4(0xFFFFFFFFu);
-    uvec4 victim = uvec4(0xFFFFFFFFu);
-    vec4 victim_key = vec4(uintBitsToFloat(0x7F800000u)); // +inf
     for (uint i = 0u; i < pc.k; ++i) {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
         vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
@@ -62,27 +66,18 @@ void main() {
             precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
             bool upd = learns && occ;
             w[c] = upd ? wc : w0[c];
-            empty[c] = learns && !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c];
-            float key = eq3 ? abs(wc - 0.5) : wc;
-            bool better = upd && key < victim_key[c];
-            victim_key[c] = better ? key : victim_key[c];
-            victim[c] = better ? i : victim[c];
         }
         weights4[model_index4(i, q)] = w;
     }
-    uvec4 f = imageLoad(frame4_t, int(q));
+    uint replaces = 0u;
     [[unroll]] for (int c = 0; c < 4; ++c) {
         uint a = (auxw >> (8u * uint(c))) & 0xFFu;
         bool is_active = (a & AUX_ACTIVE) != 0u;
         bool allowed = !conditional || pb[c] > pc.theta_replace;
         bool learns = ((known >> uint(c)) & 1u) == 0u;
-        if (learns && !is_active && allowed) {
-            uint i = empty[c] != 0xFFFFFFFFu ? empty[c] : victim[c];
-            if (i != 0xFFFFFFFFu) {
-                protos[model_index(i, p0 + uint(c))] = (f[c] & 0x00FFFFFFu) | OCCUPIED;
-                weights4[model_index4(i, q)][c] =
-                    (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb[c]) : pc.w_new;
-            }
-        }
+        replaces |= learns && !is_active && allowed ? 1u << uint(c) : 0u;
+    }
+    if (replaces != 0u) {
+        replace_list[atomicAdd(replace_accum, 1u)] = q;
     }
 }

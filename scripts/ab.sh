@@ -7,19 +7,22 @@
 #
 #   scripts/ab.sh BIN_A BIN_B [ROUNDS=4] [SIZE=1920x1080] [FRAMES=8]
 #
-# Synthetic frames of `riskseg bench`; build B with CARGO_TARGET_DIR set
-# elsewhere, or copy target/release/riskseg aside between builds.
+# Synthetic frames of `riskseg bench`, or the frames of $INPUT (a frame
+# folder or CDnet dataset) after $WARMUP unmeasured ones (default 3); build
+# B with CARGO_TARGET_DIR set elsewhere, or copy target/release/riskseg
+# aside between builds.
 set -euo pipefail
 A=$1
 B=$2
 ROUNDS=${3:-4}
 SIZE=${4:-1920x1080}
 FRAMES=${5:-8}
+WARMUP=${WARMUP:-3}
 for _ in $(seq "$ROUNDS"); do
     for v in A B; do
         bin=$A
         [ "$v" = B ] && bin=$B
-        "$bin" bench --size "$SIZE" --frames "$FRAMES" --json 2>/dev/null |
+        "$bin" bench ${INPUT:+"$INPUT"} --size "$SIZE" --frames "$FRAMES" --warmup "$WARMUP" --json 2>/dev/null |
             python3 -c "import json, sys
 d = json.load(sys.stdin)[0]
 print('$v', round(d['fps'], 2), ' '.join(f'{k}={d[\"gpu_ms\"][k]:.2f}' for k in ('edges', 'classify', 'anneal', 'learn', 'total')))"

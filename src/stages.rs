@@ -151,6 +151,35 @@ impl Dispatch<'_> {
     ) {
         // SAFETY: forwarded from the caller.
         unsafe {
+            self.bind(pipeline, set, push);
+            self.device.cmd_dispatch(self.cb, x, y, z);
+        }
+    }
+
+    /// As `run`, with the workgroup count read on the device from the
+    /// start of `args` (a `VkDispatchIndirectCommand`).
+    ///
+    /// # Safety
+    /// As `run`; `args` must have indirect usage and hold a valid count.
+    pub unsafe fn run_indirect(
+        &self,
+        pipeline: vk::Pipeline,
+        set: vk::DescriptorSet,
+        push: &Push,
+        args: vk::Buffer,
+    ) {
+        // SAFETY: forwarded from the caller.
+        unsafe {
+            self.bind(pipeline, set, push);
+            self.device.cmd_dispatch_indirect(self.cb, args, 0);
+        }
+    }
+
+    /// # Safety
+    /// As `run`.
+    unsafe fn bind(&self, pipeline: vk::Pipeline, set: vk::DescriptorSet, push: &Push) {
+        // SAFETY: forwarded from the caller.
+        unsafe {
             let d = self.device;
             d.cmd_bind_pipeline(self.cb, vk::PipelineBindPoint::COMPUTE, pipeline);
             d.cmd_bind_descriptor_sets(
@@ -168,7 +197,6 @@ impl Dispatch<'_> {
                 0,
                 push.bytes(),
             );
-            d.cmd_dispatch(self.cb, x, y, z);
         }
     }
 }

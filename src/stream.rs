@@ -42,9 +42,14 @@ pub enum Buf {
     Aux = 7,
     /// Known-pixel mask (the robot), 1 bit/px.
     Mask = 8,
+    /// The quads learning listed for prototype replacement, one `u32`
+    /// each (glsl/learn4.comp, replace4.comp), 1 B/px.
+    Replace = 9,
+    /// The replacement pass's indirect dispatch and its counts, 32 B.
+    ReplaceArgs = 10,
 }
 
-const ALL_BUFS: [Buf; 9] = [
+const ALL_BUFS: [Buf; 11] = [
     Buf::Frame,
     Buf::Protos,
     Buf::Weights,
@@ -54,6 +59,8 @@ const ALL_BUFS: [Buf; 9] = [
     Buf::StateB,
     Buf::Aux,
     Buf::Mask,
+    Buf::Replace,
+    Buf::ReplaceArgs,
 ];
 
 /// Per-stage GPU time of one frame, in milliseconds, from timestamps.
@@ -251,6 +258,8 @@ fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
         Buf::Protos | Buf::Weights => 4 * k * npix.next_multiple_of(32),
         Buf::Bits | Buf::Mask => 4 * npix.div_ceil(32),
         Buf::Aux => npix,
+        Buf::Replace => 4 * npix.div_ceil(4),
+        Buf::ReplaceArgs => 32,
     }
 }
 
@@ -338,6 +347,9 @@ impl Stream {
         s.clear_model()?;
         // No pixel is known until a frame says so (also for `run_stages`).
         s.fill_buffer(Buf::Mask, 0)?;
+        // Learning's replacement count starts at zero; replace_args.comp
+        // zeroes it again every frame.
+        s.fill_buffer(Buf::ReplaceArgs, 0)?;
         Ok(s)
     }
 
@@ -361,13 +373,20 @@ impl Stream {
                     Buf::StateB => "state B",
                     Buf::Aux => "aux",
                     Buf::Mask => "known mask",
+                    Buf::Replace => "replacement list",
+                    Buf::ReplaceArgs => "replacement dispatch",
+                };
+                let usage = if b == Buf::ReplaceArgs {
+                    storage | vk::BufferUsageFlags::INDIRECT_BUFFER
+                } else {
+                    storage
                 };
                 let buf = Buffer::new(
                     d,
                     &mut alloc,
                     name,
                     buf_bytes(b, npix, k),
-                    storage,
+                    usage,
                     MemoryLocation::GpuOnly,
                 )?;
                 self.bufs.push(buf);
@@ -1029,7 +1048,15 @@ impl Stream {
             stamp(St::COMPUTE_SHADER, 4);
             if plan.learn {
                 if quads {
-                    run.run(ctx.pipelines.learn4, self.sets[learn_set], &push, 4);
+                    // Weights and output, then the replacements learn4
+                    // listed, through an indirect dispatch sized on the
+                    // device (glsl/replace_args.comp).
+                    let set = self.sets[learn_set];
+                    run.run(ctx.pipelines.learn4, set, &push, 4);
+                    barrier(command::COMPUTE_TO_COMPUTE);
+                    run.run_groups(ctx.pipelines.replace_args, set, &push, [1, 1, 1]);
+                    barrier(command::COMPUTE_TO_INDIRECT);
+                    run.run_indirect(ctx.pipelines.replace4, set, &push, buf(Buf::ReplaceArgs));
                 } else {
                     run.run(ctx.pipelines.learn, self.sets[learn_set], &push, 1);
                 }

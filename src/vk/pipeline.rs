@@ -9,7 +9,7 @@ use crate::vk::command::dispatch_size;
 
 /// Storage-buffer bindings of the shared set layout (glsl/common.glsl),
 /// 0 to `BINDINGS - 1`.
-pub const BINDINGS: u32 = 9;
+pub const BINDINGS: u32 = 11;
 /// Read-only storage-texel-buffer bindings that follow them, `BINDINGS` to
 /// `BINDINGS + TEXEL_BINDINGS - 1`: the views the shaders load through
 /// (glsl/common.glsl `*_t`). On lavapipe an image load costs a quarter of
@@ -95,6 +95,11 @@ pub struct Pipelines {
     /// multiple of 4.
     pub classify4: vk::Pipeline,
     pub learn4: vk::Pipeline,
+    /// Prototype replacement for the quads learn4 lists
+    /// (glsl/replace4.comp), dispatched indirectly with the workgroup count
+    /// glsl/replace_args.comp writes.
+    pub replace4: vk::Pipeline,
+    pub replace_args: vk::Pipeline,
     /// Edges one invocation per 32-pixel word of edge bits
     /// (glsl/edges4.comp), for widths that are a multiple of 4.
     pub edges4: vk::Pipeline,
@@ -131,6 +136,8 @@ impl Pipelines {
             learn: vk::Pipeline::null(),
             classify4: vk::Pipeline::null(),
             learn4: vk::Pipeline::null(),
+            replace4: vk::Pipeline::null(),
+            replace_args: vk::Pipeline::null(),
             edges4: vk::Pipeline::null(),
             workgroup,
             anneal_workgroup: match anneal_kernel {
@@ -199,6 +206,8 @@ impl Pipelines {
         self.learn = self.pipeline(device, shaders::LEARN, &wg)?;
         self.classify4 = self.pipeline(device, shaders::CLASSIFY4, &wg)?;
         self.learn4 = self.pipeline(device, shaders::LEARN4, &wg)?;
+        self.replace4 = self.pipeline(device, shaders::REPLACE4, &wg)?;
+        self.replace_args = self.pipeline(device, shaders::REPLACE_ARGS, &wg)?;
         self.edges4 = self.pipeline(device, shaders::EDGES4, &wg)?;
         Ok(())
     }
@@ -251,6 +260,8 @@ impl Pipelines {
                 self.learn,
                 self.classify4,
                 self.learn4,
+                self.replace4,
+                self.replace_args,
                 self.edges4,
             ] {
                 device.destroy_pipeline(p, None);
@@ -265,6 +276,8 @@ impl Pipelines {
         self.learn = vk::Pipeline::null();
         self.classify4 = vk::Pipeline::null();
         self.learn4 = vk::Pipeline::null();
+        self.replace4 = vk::Pipeline::null();
+        self.replace_args = vk::Pipeline::null();
         self.edges4 = vk::Pipeline::null();
         self.layout = vk::PipelineLayout::null();
         self.set_layout = vk::DescriptorSetLayout::null();

@@ -1,0 +1,59 @@
+#version 460
+// Stage 4, second part (pixel count a multiple of 4): prototype replacement
+// for the quads learn4.comp listed, one invocation per listed quad, after
+// learn4.comp has updated their weights. Twin: the replacement at the end
+// of src/reference/learn.rs `learn_pixel`.
+//
+// A pixel that is not active and is allowed to replace takes the first
+// empty slot, else the occupied slot of least key (w, or |w − 0.5| with
+// FLAG_PAPER_EQ3; the first such slot on ties) over the weights as updated
+// this frame, which learn4.comp stored bit for bit as the reference
+// computes them.
+#extension GL_EXT_control_flow_attributes : require
+#define QUAD
+#include "common.glsl"
+
+void main() {
+    uint item = pixel_index();
+    if (item >= replace_count) {
+        return;
+    }
+    uint q = replace_list[item]; // pixels 4q .. 4q + 3
+    uint p0 = q << 2;
+    uint known = (load_mask(p0 >> 5) >> (p0 & 31u)) & 0xFu;
+    vec4 pb = imageLoad(src4_t, int(q));
+    uint auxw = load_aux4(q);
+    bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
+    bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
+
+    uvec4 empty = uvec4(0xFFFFFFFFu);
+    uvec4 victim = uvec4(0xFFFFFFFFu);
+    vec4 victim_key = vec4(uintBitsToFloat(0x7F800000u)); // +inf
+    for (uint i = 0u; i < pc.k; ++i) {
+        uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
+        vec4 w = imageLoad(weights4_t, model_index4(i, q));
+        [[unroll]] for (int c = 0; c < 4; ++c) {
+            bool occ = (pq[c] & OCCUPIED) != 0u;
+            empty[c] = !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c];
+            float key = eq3 ? abs(w[c] - 0.5) : w[c];
+            bool better = occ && key < victim_key[c];
+            victim_key[c] = better ? key : victim_key[c];
+            victim[c] = better ? i : victim[c];
+        }
+    }
+    uvec4 f = imageLoad(frame4_t, int(q));
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        uint a = (auxw >> (8u * uint(c))) & 0xFFu;
+        bool is_active = (a & AUX_ACTIVE) != 0u;
+        bool allowed = !conditional || pb[c] > pc.theta_replace;
+        bool learns = ((known >> uint(c)) & 1u) == 0u;
+        if (learns && !is_active && allowed) {
+            uint i = empty[c] != 0xFFFFFFFFu ? empty[c] : victim[c];
+            if (i != 0xFFFFFFFFu) {
+                protos[model_index(i, p0 + uint(c))] = (f[c] & 0x00FFFFFFu) | OCCUPIED;
+                weights4[model_index4(i, q)][c] =
+                    (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb[c]) : pc.w_new;
+            }
+        }
+    }
+}
