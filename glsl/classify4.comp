@@ -21,7 +21,9 @@ void main() {
     vec4 den = vec4(0.0);
     uvec4 best = uvec4(0xFFFFFFFFu);
     uvec4 best_d2 = uvec4(0xFFFFFFFFu);
-    for (uint i = 0u; i < pc.k; ++i) {
+    // Slots from slots_bound(q) on are empty for all four pixels.
+    uint bound = slots_bound(q);
+    for (uint i = 0u; i < bound; ++i) {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
         vec4 w = imageLoad(weights4_t, model_index4(i, q));
         // Branch-free (selects, not ifs): on lavapipe an if costs mask

@@ -72,6 +72,12 @@ layout(std430, set = 0, binding = 10) buffer ReplaceArgs {
     uint replace_count;
     uint replace_accum;
 };
+// Slots in use, one byte per pixel (pixel 4q + c in byte c of word q):
+// 1 + the highest occupied slot, 0 for none; every slot from it on is
+// empty, so the quad shaders stop their prototype loops there
+// (src/stream.rs `Buf::Slots`; kept by replace4.comp, derived from the
+// model by `Stream::set_model`).
+layout(std430, set = 0, binding = 11) buffer Slots { uint slots4[]; };
 
 // The same buffers as read-only storage texel buffers (src/stream.rs
 // TEXEL_VIEWS): every load goes through these, every store through the
@@ -79,22 +85,23 @@ layout(std430, set = 0, binding = 10) buffer ReplaceArgs {
 // cost of a storage-buffer load, which runs a per-lane loop with a branch
 // per lane (docs/performance.md). A shader never loads a value it stored
 // in the same dispatch.
-layout(set = 0, binding = 11, r32ui) readonly uniform uimageBuffer frame_t;
-layout(set = 0, binding = 12, r32ui) readonly uniform uimageBuffer protos_t;
-layout(set = 0, binding = 13, r32f) readonly uniform imageBuffer weights_t;
-layout(set = 0, binding = 14, r32ui) readonly uniform uimageBuffer bits_t;
-layout(set = 0, binding = 15, r32f) readonly uniform imageBuffer stat_t;
-layout(set = 0, binding = 16, r32f) readonly uniform imageBuffer src_t;
-layout(set = 0, binding = 17, r32ui) readonly uniform uimageBuffer mask_t;
+layout(set = 0, binding = 12, r32ui) readonly uniform uimageBuffer frame_t;
+layout(set = 0, binding = 13, r32ui) readonly uniform uimageBuffer protos_t;
+layout(set = 0, binding = 14, r32f) readonly uniform imageBuffer weights_t;
+layout(set = 0, binding = 15, r32ui) readonly uniform uimageBuffer bits_t;
+layout(set = 0, binding = 16, r32f) readonly uniform imageBuffer stat_t;
+layout(set = 0, binding = 17, r32f) readonly uniform imageBuffer src_t;
+layout(set = 0, binding = 18, r32ui) readonly uniform uimageBuffer mask_t;
 
 // Four-texel views of the same buffers, for the quad shaders.
-layout(set = 0, binding = 18, rgba32ui) readonly uniform uimageBuffer frame4_t;
-layout(set = 0, binding = 19, rgba32ui) readonly uniform uimageBuffer protos4_t;
-layout(set = 0, binding = 20, rgba32f) readonly uniform imageBuffer weights4_t;
-layout(set = 0, binding = 21, rgba32f) readonly uniform imageBuffer src4_t;
-layout(set = 0, binding = 22, rgba32f) readonly uniform imageBuffer stat4_t;
-// The aux bytes, four to a texel.
-layout(set = 0, binding = 23, r32ui) readonly uniform uimageBuffer aux_t;
+layout(set = 0, binding = 19, rgba32ui) readonly uniform uimageBuffer frame4_t;
+layout(set = 0, binding = 20, rgba32ui) readonly uniform uimageBuffer protos4_t;
+layout(set = 0, binding = 21, rgba32f) readonly uniform imageBuffer weights4_t;
+layout(set = 0, binding = 22, rgba32f) readonly uniform imageBuffer src4_t;
+layout(set = 0, binding = 23, rgba32f) readonly uniform imageBuffer stat4_t;
+// The aux bytes and the slot counts, four to a texel.
+layout(set = 0, binding = 24, r32ui) readonly uniform uimageBuffer aux_t;
+layout(set = 0, binding = 25, r32ui) readonly uniform uimageBuffer slots_t;
 
 uint load_frame(uint i) { return imageLoad(frame_t, int(i)).r; }
 uint load_proto(uint i) { return imageLoad(protos_t, int(i)).r; }
@@ -104,6 +111,12 @@ float load_stat(uint i) { return imageLoad(stat_t, int(i)).r; }
 float load_src(uint i) { return imageLoad(src_t, int(i)).r; }
 uint load_mask(uint i) { return imageLoad(mask_t, int(i)).r; }
 uint load_aux4(uint q) { return imageLoad(aux_t, int(q)).r; } // pixels 4q .. 4q + 3
+// The loop bound of quad q's prototype loops: the most slots any of its
+// four pixels uses.
+uint slots_bound(uint q) {
+    uint s = imageLoad(slots_t, int(q)).r;
+    return max(max(s & 0xFFu, (s >> 8) & 0xFFu), max((s >> 16) & 0xFFu, s >> 24));
+}
 uint load_aux(uint p) { return (load_aux4(p >> 2) >> (8u * (p & 3u))) & 0xFFu; }
 
 // p(obstacle) written for a known (masked) pixel.

@@ -53,7 +53,9 @@ void main() {
         uint a = (auxw >> (8u * uint(c))) & 0xFFu;
         winner[c] = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
     }
-    for (uint i = 0u; i < pc.k; ++i) {
+    // Slots from slots_bound(q) on are empty for all four pixels.
+    uint bound = slots_bound(q);
+    for (uint i = 0u; i < bound; ++i) {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
         vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
         precise vec4 w = w0;

@@ -29,7 +29,9 @@ void main() {
     uvec4 empty = uvec4(0xFFFFFFFFu);
     uvec4 victim = uvec4(0xFFFFFFFFu);
     vec4 victim_key = vec4(uintBitsToFloat(0x7F800000u)); // +inf
-    for (uint i = 0u; i < pc.k; ++i) {
+    // Slots from slots_bound(q) on are empty for all four pixels.
+    uint bound = slots_bound(q);
+    for (uint i = 0u; i < bound; ++i) {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
         vec4 w = imageLoad(weights4_t, model_index4(i, q));
         [[unroll]] for (int c = 0; c < 4; ++c) {
@@ -42,7 +44,13 @@ void main() {
         }
     }
     uvec4 f = imageLoad(frame4_t, int(q));
+    uint slots = imageLoad(slots_t, int(q)).r;
+    uint slots_out = slots;
     [[unroll]] for (int c = 0; c < 4; ++c) {
+        // No empty slot below the pixel's count: the count itself is the
+        // first empty slot, if there is one.
+        uint n = (slots >> (8u * uint(c))) & 0xFFu;
+        empty[c] = empty[c] == 0xFFFFFFFFu && n < pc.k ? n : empty[c];
         uint a = (auxw >> (8u * uint(c))) & 0xFFu;
         bool is_active = (a & AUX_ACTIVE) != 0u;
         bool allowed = !conditional || pb[c] > pc.theta_replace;
@@ -53,7 +61,13 @@ void main() {
                 protos[model_index(i, p0 + uint(c))] = (f[c] & 0x00FFFFFFu) | OCCUPIED;
                 weights4[model_index4(i, q)][c] =
                     (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb[c]) : pc.w_new;
+                uint shift = 8u * uint(c);
+                uint n = (slots >> shift) & 0xFFu;
+                slots_out = (slots_out & ~(0xFFu << shift)) | (max(n, i + 1u) << shift);
             }
         }
+    }
+    if (slots_out != slots) {
+        slots4[q] = slots_out;
     }
 }

@@ -10,8 +10,9 @@
 #
 # Environment: DATASET (a CDnet-layout folder, default
 # ../shared/data/cdnet-highway), BGBENCH (default ../shared/tools/bgbench.py),
-# SIZES, STREAMS_SIZE (640x480), STREAMS ("1,2,4,8"), STREAMS_FRAMES (12),
-# OUT (target/perf). Needs python3 with numpy and
+# SIZES, WARMUP (riskseg's unmeasured frames before each size, 200: a
+# formed model), STREAMS_SIZE (640x480), STREAMS ("1,2,4,8"),
+# STREAMS_FRAMES (12), OUT (target/perf). Needs python3 with numpy and
 # opencv-contrib-python-headless for the peers.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,6 +20,7 @@ cd "$(dirname "$0")/.."
 DATASET=${DATASET:-../shared/data/cdnet-highway}
 BGBENCH=${BGBENCH:-../shared/tools/bgbench.py}
 SIZES=${SIZES:-"320x240:300 640x480:100 1280x720:40 1920x1080:20"}
+WARMUP=${WARMUP:-200}
 STREAMS_SIZE=${STREAMS_SIZE:-640x480}
 STREAMS=${STREAMS:-1,2,4,8}
 STREAMS_FRAMES=${STREAMS_FRAMES:-12}
@@ -51,7 +53,7 @@ peers() {
 peers "$OUT/peers_before.txt"
 args=()
 for sf in $SIZES; do args+=(--size "${sf%%:*}" --frames "${sf##*:}"); done
-"$RISKSEG" bench "$DATASET" "${args[@]}" --json --plot "$OUT/stages.png" >"$OUT/riskseg.json"
+"$RISKSEG" bench "$DATASET" "${args[@]}" --warmup "$WARMUP" --json --plot "$OUT/stages.png" >"$OUT/riskseg.json"
 peers "$OUT/peers_after.txt"
 "$RISKSEG" bench "$DATASET" --size "$STREAMS_SIZE" --streams "$STREAMS" \
     --frames "$STREAMS_FRAMES" --json >"$OUT/streams.json"

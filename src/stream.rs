@@ -47,9 +47,15 @@ pub enum Buf {
     Replace = 9,
     /// The replacement pass's indirect dispatch and its counts, 32 B.
     ReplaceArgs = 10,
+    /// Slots in use per pixel, 1 B/px: 1 + the highest occupied slot, 0
+    /// for none (every slot from it on is empty; the quad shaders' loops
+    /// stop there). Kept by glsl/replace4.comp, derived by
+    /// [`Stream::set_model`]; streams whose pixel count is not a multiple
+    /// of 4 neither read nor keep it.
+    Slots = 11,
 }
 
-const ALL_BUFS: [Buf; 11] = [
+const ALL_BUFS: [Buf; 12] = [
     Buf::Frame,
     Buf::Protos,
     Buf::Weights,
@@ -61,6 +67,7 @@ const ALL_BUFS: [Buf; 11] = [
     Buf::Mask,
     Buf::Replace,
     Buf::ReplaceArgs,
+    Buf::Slots,
 ];
 
 /// Per-stage GPU time of one frame, in milliseconds, from timestamps.
@@ -213,7 +220,7 @@ const F4: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 /// The texel views the shaders load through: one-texel views of every
 /// buffer (`Aux` four bytes to a texel), four-texel views of those the quad
 /// shaders read.
-const TEXEL_VIEWS: [(Buf, vk::Format); 15] = [
+const TEXEL_VIEWS: [(Buf, vk::Format); 16] = [
     (Buf::Frame, U1),
     (Buf::Protos, U1),
     (Buf::Weights, F1),
@@ -229,6 +236,7 @@ const TEXEL_VIEWS: [(Buf, vk::Format); 15] = [
     (Buf::StateA, F4),
     (Buf::StateB, F4),
     (Buf::Aux, U1),
+    (Buf::Slots, U1),
 ];
 
 /// The texel bindings in glsl/common.glsl order, from binding
@@ -247,6 +255,7 @@ const TEXEL_BINDING_ORDER: [(Buf, vk::Format); TEXEL_BINDINGS as usize] = [
     (Buf::StateA, F4),
     (Buf::Stat, F4),
     (Buf::Aux, U1),
+    (Buf::Slots, U1),
 ];
 
 fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
@@ -258,7 +267,7 @@ fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
         Buf::Protos | Buf::Weights => 4 * k * npix.next_multiple_of(32),
         Buf::Bits | Buf::Mask => 4 * npix.div_ceil(32),
         Buf::Aux => npix,
-        Buf::Replace => 4 * npix.div_ceil(4),
+        Buf::Replace | Buf::Slots => 4 * npix.div_ceil(4),
         Buf::ReplaceArgs => 32,
     }
 }
@@ -375,6 +384,7 @@ impl Stream {
                     Buf::Mask => "known mask",
                     Buf::Replace => "replacement list",
                     Buf::ReplaceArgs => "replacement dispatch",
+                    Buf::Slots => "slots in use",
                 };
                 let usage = if b == Buf::ReplaceArgs {
                     storage | vk::BufferUsageFlags::INDIRECT_BUFFER
@@ -1171,6 +1181,7 @@ impl Stream {
     pub fn clear_model(&mut self) -> Result<()> {
         self.fill_buffer(Buf::Protos, 0)?;
         self.fill_buffer(Buf::Weights, 0)?;
+        self.fill_buffer(Buf::Slots, 0)?;
         self.frame_index = 0;
         Ok(())
     }
@@ -1221,7 +1232,8 @@ impl Stream {
         let p = to_device(&mut model.protos.iter().copied());
         let w = to_device(&mut model.weights.iter().map(|w| w.to_bits()));
         self.write_buffer(Buf::Protos, &p)?;
-        self.write_buffer(Buf::Weights, &w)
+        self.write_buffer(Buf::Weights, &w)?;
+        self.write_buffer(Buf::Slots, &slots_in_use(model))
     }
 }
 
@@ -1230,6 +1242,21 @@ impl Stream {
 /// pixels (glsl/common.glsl `model_index`).
 pub fn model_index(i: usize, p: usize, k: usize) -> usize {
     ((p >> 5) * k + i) * 32 + (p & 31)
+}
+
+/// `Buf::Slots` of a model: per pixel, 1 + its highest occupied slot (0 for
+/// none), one byte each, padded to whole words.
+pub fn slots_in_use(model: &Model) -> Vec<u8> {
+    let n = model.npix;
+    let mut out = vec![0u8; n.next_multiple_of(4)];
+    for (p, o) in out.iter_mut().enumerate().take(n) {
+        let used = (0..model.k)
+            .rev()
+            .find(|&i| model.protos[i * n + p] & crate::reference::OCCUPIED != 0);
+        // k is at most MAX_K = 16 (Params::validate): the count fits a byte.
+        *o = used.map_or(0, |i| i as u8 + 1);
+    }
+    out
 }
 
 /// Little-endian bytes as `u32` words.

@@ -53,8 +53,18 @@ impl Scene {
 
 #[test]
 fn gpu_follows_reference_frame_by_frame() {
+    // 37 x 29: the one-pixel shaders; 36 x 29: the quad shaders, the
+    // replacement pass and the slots-in-use counts they keep.
+    follows_reference(37, 29);
+}
+
+#[test]
+fn gpu_follows_reference_frame_by_frame_quads() {
+    follows_reference(36, 29);
+}
+
+fn follows_reference(w: usize, h: usize) {
     let mut rng = Rng::new(seed("gpu_follows_reference_frame_by_frame"));
-    let (w, h) = (37usize, 29usize);
     let params = Params {
         bootstrap_frames: 10,
         ..Params::default()

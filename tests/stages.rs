@@ -15,7 +15,7 @@ mod common;
 
 use common::{f32s, seed, to_bytes_f32, to_bytes_u32, Rng};
 use riskseg::reference::{self, bnn, edges, learn, Model, OCCUPIED};
-use riskseg::stream::words;
+use riskseg::stream::{slots_in_use, words};
 use riskseg::{AnnealChoice, AnnealKernel, Buf, Criterion, EngineConfig, Learning, Params, Stage};
 
 // (12, 5): width a multiple of 4 (the quad and WIDE paths) with a partial last
@@ -60,9 +60,16 @@ fn random_model(rng: &mut Rng, frame: &[u32], k: usize) -> Model {
     let npix = frame.len();
     let mut m = Model::empty(npix, k);
     for (p, &v) in frame.iter().enumerate() {
+        // Slots from `used` on stay empty (a young model: the quad shaders
+        // stop their loops at the slots in use), and some below are holes.
+        let used = if rng.below(2) == 0 {
+            rng.below(k as u32 + 1) as usize
+        } else {
+            k
+        };
         for i in 0..k {
             let j = i * npix + p;
-            if rng.below(4) == 0 {
+            if i >= used || rng.below(4) == 0 {
                 continue; // empty slot
             }
             let c = reference::unpack(v);
@@ -355,6 +362,15 @@ fn learn_matches_reference() {
                     g.to_bits(),
                     r.to_bits(),
                     "{w}x{h} frame {frame_index}: weight {i}: GPU {g} vs reference {r}"
+                );
+            }
+            if n % 4 == 0 {
+                // The quad path keeps the slots in use.
+                let slots = s.read_buffer(Buf::Slots).unwrap();
+                assert_eq!(
+                    slots[..n],
+                    slots_in_use(&model)[..n],
+                    "{w}x{h} frame {frame_index}: slots in use"
                 );
             }
         }

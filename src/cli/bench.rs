@@ -395,9 +395,14 @@ fn measure(
         Ok(())
     };
 
+    // The warm-up frames follow the measured ones in the input, so that
+    // the model has formed on frames of its own (the prototype loops stop
+    // at the slots in use: a young model is faster) and the measured frames
+    // stay the input's first, as for `bgbench.py peers`.
     let mut ignored = Vec::new();
     for i in 0..warmup {
-        step(i, &mut ignored).map_err(|e| CliError(format!("{width}x{height}: {e}")))?;
+        step(measured + n_streams + i, &mut ignored)
+            .map_err(|e| CliError(format!("{width}x{height}: {e}")))?;
     }
     let mut timings = Vec::with_capacity(measured * n_streams);
     let mut walls = Vec::with_capacity(measured);
@@ -527,7 +532,7 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
                 many => many[si],
             };
             let frame_bytes = 3 * u64::from(w) * u64::from(h);
-            let distinct = (measured + n)
+            let distinct = (measured + n + warmup)
                 .min((PRELOAD_BYTES / frame_bytes.max(1)).max(1) as usize)
                 .max(1);
             if chatty {

@@ -9,12 +9,12 @@ use crate::vk::command::dispatch_size;
 
 /// Storage-buffer bindings of the shared set layout (glsl/common.glsl),
 /// 0 to `BINDINGS - 1`.
-pub const BINDINGS: u32 = 11;
+pub const BINDINGS: u32 = 12;
 /// Read-only storage-texel-buffer bindings that follow them, `BINDINGS` to
 /// `BINDINGS + TEXEL_BINDINGS - 1`: the views the shaders load through
 /// (glsl/common.glsl `*_t`). On lavapipe an image load costs a quarter of
 /// a storage-buffer load (docs/performance.md).
-pub const TEXEL_BINDINGS: u32 = 13;
+pub const TEXEL_BINDINGS: u32 = 14;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
 pub const PUSH_SIZE: u32 = 88;
 
