@@ -186,6 +186,19 @@ fn kernels() -> Vec<Kernel> {
             bda: false,
         },
         Kernel {
+            name: "rmw_texel4_load_ssbo_u64x2_store",
+            src: "#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require\n\
+                  layout(binding = 0, rgba32f) readonly uniform imageBuffer wt;\n\
+                  layout(std430, binding = 1) buffer W { u64vec2 weights[]; };\n\
+                  void main() { uint p = gl_GlobalInvocationID.x; uint nq = pc.npix / 4u;\n\
+                  [[unroll]] for (uint i = 0u; i < 10u; ++i) { uint j = i * nq + p; uvec4 b = floatBitsToUint(imageLoad(wt, int(j)) * 0.99 + 0.001);\n\
+                  weights[j] = u64vec2(pack64(b.xy), pack64(b.zw)); } }"
+                .into(),
+            binds: vec![(st, 1, F::R32G32B32A32_SFLOAT), (sb, 1, u)],
+            per_invocation: 4,
+            bda: false,
+        },
+        Kernel {
             name: "rmw_texel4_load_texel4_store",
             src: "layout(binding = 0, rgba32f) readonly uniform imageBuffer wt;\n\
                   layout(binding = 1, rgba32f) writeonly uniform imageBuffer wo;\n\
@@ -226,7 +239,9 @@ fn main() {
         let qi = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(0)
             .queue_priorities(&[1.0])];
+        let feats = vk::PhysicalDeviceFeatures::default().shader_int64(true);
         let info = vk::DeviceCreateInfo::default()
+            .enabled_features(&feats)
             .queue_create_infos(&qi)
             .push_next(&mut f12);
         let dev = instance.create_device(pd, &info, None).expect("device");

@@ -860,6 +860,20 @@ enum riskseg_status riskseg_stream_frame_index(const struct riskseg_stream *stre
                                                uint64_t *index);
 
 /**
+ * Turns the stream's GPU timestamps on (`enabled` true, the default) or
+ * off from the next frame. Off, frames fill `riskseg_timings` with
+ * zeros and `available` 0, and save the timestamp writes (on lavapipe
+ * about 0.3 ms per frame).
+ *
+ * Thread-safety as `riskseg_stream_process`.
+ *
+ * # Safety
+ * `stream` is a live stream.
+ */
+enum riskseg_status riskseg_stream_set_timings(struct riskseg_stream *stream,
+                                               bool enabled);
+
+/**
  * Fills `frame` with the defaults (no data, RGB8, no mask, timestamp 0),
  * `struct_size` and `version`.
  *

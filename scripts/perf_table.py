@@ -20,9 +20,10 @@ def stage_bytes(k, k_max, steps=4):
     return {
         "upload": 4 + 4 + 1 / 8 + 1 / 8,
         "edges": 4 + 1 / 8,
-        "classify": 4 + 4 * k + 4 * k + 4 + 1,
+        # slots in use 1 (read), frame 4, k prototypes and weights, stat 4, aux 1
+        "classify": 1 + 4 + 4 * k + 4 * k + 4 + 1,
         "anneal": dispatches * (4 + 4 + 1 / 8 + 1 / 8 + 4),
-        "learn": 4 + 1 + 1 / 8 + 4 * k + 4 * k + 4 * k + 4,
+        "learn": 1 + 4 + 1 + 1 / 8 + 4 * k + 4 * k + 4 * k + 4,
         "readback": 4 + 4,
     }
 

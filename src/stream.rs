@@ -73,7 +73,8 @@ const ALL_BUFS: [Buf; 12] = [
 /// Per-stage GPU time of one frame, in milliseconds, from timestamps.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Timings {
-    /// Frame upload copy and edge-bit clear.
+    /// Frame upload copy (and the edge-bit clear where the width is not a
+    /// multiple of 4).
     pub upload_ms: f64,
     /// Edges.
     pub edges_ms: f64,
@@ -210,6 +211,10 @@ pub struct Stream {
     in_flight: bool,
     /// (sequence number, capture timestamp) of the last prepared frame.
     pending: (u64, u64),
+    /// Whether frames record GPU timestamps ([`Stream::set_timings`]).
+    timings: bool,
+    /// Whether the last prepared frame recorded them.
+    pending_stamped: bool,
 }
 
 const U1: vk::Format = vk::Format::R32_UINT;
@@ -350,6 +355,8 @@ impl Stream {
             frame_index: 0,
             in_flight: false,
             pending: (0, 0),
+            timings: true,
+            pending_stamped: false,
         };
         // On failure `s` drops and frees whatever was created.
         s.create_resources(npix, k)?;
@@ -538,6 +545,21 @@ impl Stream {
         self.frame_index = self.pending.0;
     }
 
+    /// Whether [`Stream::process`], [`Stream::submit`] and batches record
+    /// GPU timestamps and return per-stage [`Timings`] (on by default, where
+    /// the device has timestamps). Off, a frame returns no timings and
+    /// saves the timestamp writes: on lavapipe each is a synchronization
+    /// point, about 0.3 ms per frame for the seven (docs/performance.md).
+    /// Takes effect from the next frame submitted.
+    pub fn set_timings(&mut self, enabled: bool) {
+        self.timings = enabled;
+    }
+
+    /// See [`Stream::set_timings`].
+    pub fn timings_enabled(&self) -> bool {
+        self.timings
+    }
+
     /// Frame width in pixels.
     pub fn width(&self) -> u32 {
         self.width
@@ -662,7 +684,7 @@ impl Stream {
                 input: Some((self.upload.buffer, 0)),
                 output: Some((self.readback.buffer, 0)),
                 host_read: true,
-                timestamps: true,
+                timestamps: self.timings,
                 mask: input.known.is_some(),
             },
             edges: true,
@@ -673,6 +695,7 @@ impl Stream {
         };
         self.record_own(&plan)?;
         self.pending = (self.frame_index, input.timestamp_ns);
+        self.pending_stamped = self.timings;
         self.frame_index += 1;
         Ok(())
     }
@@ -716,7 +739,11 @@ impl Stream {
         Ok(FrameOutput {
             sequence: self.pending.0,
             timestamp_ns: self.pending.1,
-            timings: self.read_timestamps()?,
+            timings: if self.pending_stamped {
+                self.read_timestamps()?
+            } else {
+                None
+            },
         })
     }
 
@@ -999,10 +1026,13 @@ impl Stream {
                     d.cmd_fill_buffer(cb, buf(Buf::Mask), 0, vk::WHOLE_SIZE, 0);
                 }
             }
-            if plan.edges {
+            // edges4 stores every word of the edge bits whole; edges.comp
+            // ORs bits into cleared words.
+            let clear_bits = plan.edges && self.width % 4 != 0;
+            if clear_bits {
                 d.cmd_fill_buffer(cb, buf(Buf::Bits), 0, vk::WHOLE_SIZE, 0);
             }
-            if plan.io.input.is_some() || plan.edges {
+            if plan.io.input.is_some() || clear_bits {
                 barrier(command::UPLOAD_TO_COMPUTE);
             }
             stamp(St::ALL_TRANSFER, 1);

@@ -116,3 +116,29 @@ fn short_strides_and_buffers_are_refused() {
     s.wait(&mut out).unwrap();
     common::assert_no_validation_errors(&engine);
 }
+
+#[test]
+fn timings_can_be_turned_off_without_changing_the_output() {
+    let mut rng = Rng::new(seed(
+        "timings_can_be_turned_off_without_changing_the_output",
+    ));
+    let engine = common::engine();
+    let p = Params::default();
+    let (w, h) = (24u32, 10u32);
+    let mut timed = engine.create_stream(w, h, &p).unwrap();
+    let mut plain = engine.create_stream(w, h, &p).unwrap();
+    assert!(timed.timings_enabled(), "on by default");
+    plain.set_timings(false);
+    for _ in 0..5 {
+        let rgb: Vec<u8> = (0..w * h * 3).map(|_| rng.below(256) as u8).collect();
+        let (a, ta) = timed.process(&rgb).unwrap();
+        let (b, tb) = plain.process(&rgb).unwrap();
+        assert!(ta.is_some(), "lavapipe has timestamps");
+        assert!(tb.is_none(), "no timings when turned off");
+        assert_eq!(a, b);
+    }
+    plain.set_timings(true);
+    let rgb = vec![128u8; (w * h * 3) as usize];
+    assert!(plain.process(&rgb).unwrap().1.is_some());
+    common::assert_no_validation_errors(&engine);
+}

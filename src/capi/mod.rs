@@ -823,6 +823,28 @@ pub unsafe extern "C" fn riskseg_stream_frame_index(
     })
 }
 
+/// Turns the stream's GPU timestamps on (`enabled` true, the default) or
+/// off from the next frame. Off, frames fill `riskseg_timings` with
+/// zeros and `available` 0, and save the timestamp writes (on lavapipe
+/// about 0.3 ms per frame).
+///
+/// Thread-safety as `riskseg_stream_process`.
+///
+/// # Safety
+/// `stream` is a live stream.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_stream_set_timings(
+    stream: *mut riskseg_stream,
+    enabled: bool,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        let h = unsafe { handles::get(stream, Kind::Stream, "stream") }?;
+        h.lock().stream.set_timings(enabled);
+        Ok(())
+    })
+}
+
 /// Fills `frame` with the defaults (no data, RGB8, no mask, timestamp 0),
 /// `struct_size` and `version`.
 ///

@@ -144,8 +144,11 @@ pub struct SizeResult {
     pub frames: usize,
     /// Unmeasured batches before.
     pub warmup: usize,
-    /// Frames per second in total (all streams), end to end.
+    /// Frames per second in total (all streams), end to end, without GPU
+    /// timestamps.
     pub fps: f64,
+    /// The same with timestamps (the pass the per-stage medians come from).
+    pub fps_timed: f64,
     /// Median wall-clock milliseconds of one batch.
     pub batch_ms: f64,
     /// Per-stage GPU medians over every measured stream-frame.
@@ -164,11 +167,13 @@ impl SizeResult {
         1000.0 / self.fps
     }
 
-    /// Upload, readback and the wall-clock time outside the GPU work.
+    /// Upload, readback and the wall-clock time outside the GPU work, in
+    /// the timed pass (whose GPU times these are).
     pub fn overhead_ms(&self) -> Option<f64> {
         self.gpu.map(|g| {
             let t = g.t;
-            t.upload_ms + t.readback_ms + (self.frame_ms() - t.total_ms).max(0.0)
+            let frame_ms = 1000.0 / self.fps_timed;
+            t.upload_ms + t.readback_ms + (frame_ms - t.total_ms).max(0.0)
         })
     }
 
@@ -196,6 +201,7 @@ impl SizeResult {
             "warmup": self.warmup,
             "fps": self.fps,
             "fps_per_stream": self.fps / self.streams as f64,
+            "fps_timed": self.fps_timed,
             "frame_ms": self.frame_ms(),
             "batch_ms_median": self.batch_ms,
             "gpu_ms": self.gpu.map(|g| g.json()),
@@ -356,6 +362,12 @@ fn resize(f: &Frame, width: u32, height: u32) -> Vec<u8> {
 }
 
 /// One measured configuration: streams of one size.
+///
+/// The measured frames run twice: first without GPU timestamps, for the
+/// end-to-end fps (on lavapipe each timestamp is a synchronization point,
+/// which a caller who wants no per-stage times does not pay:
+/// `Stream::set_timings`), then with them, for the per-stage medians and
+/// `fps_timed`.
 fn measure(
     engine: &Engine,
     params: &Params,
@@ -373,46 +385,58 @@ fn measure(
     let mut outs = vec![vec![0.0f32; npix]; n_streams];
     let len = frames.len().max(1);
     let frame = |i: usize| frames.get(i % len).map(Vec::as_slice).unwrap_or(&[]);
+    let ctx = |e: CliError| CliError(format!("{width}x{height}: {e}"));
 
-    let mut step = |i: usize, timings: &mut Vec<Timings>| -> CliResult<()> {
-        if n_streams == 1 {
-            let t = streams[0].process_into(frame(i), &mut outs[0])?;
-            timings.extend(t);
-        } else {
-            let mut items: Vec<BatchItem<'_, '_>> = streams
-                .iter_mut()
-                .zip(outs.iter_mut())
-                .enumerate()
-                .map(|(j, (stream, out))| BatchItem {
-                    stream,
-                    input: FrameInput::rgb(frame(i + j), width),
-                    out: out.as_mut_slice(),
-                })
-                .collect();
-            let outputs = engine.process_batch(&mut items)?;
-            timings.extend(outputs.iter().filter_map(|o| o.timings));
-        }
-        Ok(())
-    };
+    let mut step =
+        |streams: &mut [Stream], i: usize, timings: &mut Vec<Timings>| -> CliResult<()> {
+            if n_streams == 1 {
+                let t = streams[0].process_into(frame(i), &mut outs[0])?;
+                timings.extend(t);
+            } else {
+                let mut items: Vec<BatchItem<'_, '_>> = streams
+                    .iter_mut()
+                    .zip(outs.iter_mut())
+                    .enumerate()
+                    .map(|(j, (stream, out))| BatchItem {
+                        stream,
+                        input: FrameInput::rgb(frame(i + j), width),
+                        out: out.as_mut_slice(),
+                    })
+                    .collect();
+                let outputs = engine.process_batch(&mut items)?;
+                timings.extend(outputs.iter().filter_map(|o| o.timings));
+            }
+            Ok(())
+        };
 
     // The warm-up frames follow the measured ones in the input, so that
     // the model has formed on frames of its own (the prototype loops stop
     // at the slots in use: a young model is faster) and the measured frames
     // stay the input's first, as for `bgbench.py peers`.
     let mut ignored = Vec::new();
-    for i in 0..warmup {
-        step(measured + n_streams + i, &mut ignored)
-            .map_err(|e| CliError(format!("{width}x{height}: {e}")))?;
+    for s in streams.iter_mut() {
+        s.set_timings(false);
     }
-    let mut timings = Vec::with_capacity(measured * n_streams);
+    for i in 0..warmup {
+        step(&mut streams, measured + n_streams + i, &mut ignored).map_err(ctx)?;
+    }
     let mut walls = Vec::with_capacity(measured);
     let t_all = Instant::now();
     for i in 0..measured {
         let t0 = Instant::now();
-        step(i, &mut timings).map_err(|e| CliError(format!("{width}x{height}: {e}")))?;
+        step(&mut streams, i, &mut ignored).map_err(ctx)?;
         walls.push(t0.elapsed().as_secs_f64() * 1e3);
     }
     let seconds = t_all.elapsed().as_secs_f64();
+    for s in streams.iter_mut() {
+        s.set_timings(true);
+    }
+    let mut timings = Vec::with_capacity(measured * n_streams);
+    let t_timed = Instant::now();
+    for i in 0..measured {
+        step(&mut streams, i, &mut timings).map_err(ctx)?;
+    }
+    let seconds_timed = t_timed.elapsed().as_secs_f64();
     let (device_bytes, host_staging_bytes) = streams[0].memory_bytes();
     Ok(SizeResult {
         width,
@@ -421,6 +445,7 @@ fn measure(
         frames: measured,
         warmup,
         fps: (measured * n_streams) as f64 / seconds.max(1e-9),
+        fps_timed: (measured * n_streams) as f64 / seconds_timed.max(1e-9),
         batch_ms: median(&walls),
         gpu: StageMedians::of(&timings),
         bytes_per_pixel: streams[0].bytes_per_pixel(),

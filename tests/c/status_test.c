@@ -301,6 +301,7 @@ static void check_frame_arguments(riskseg_stream *s) {
            RISKSEG_STATUS_UNSUPPORTED_FORMAT);
     EXPECT(riskseg_stream_poll(s, NULL), RISKSEG_STATUS_NULL_POINTER);
     EXPECT(riskseg_stream_frame_index(s, NULL), RISKSEG_STATUS_NULL_POINTER);
+    EXPECT(riskseg_stream_set_timings(NULL, false), RISKSEG_STATUS_NULL_POINTER);
     EXPECT(riskseg_stream_wait(s, out, W * 4, RISKSEG_OUTPUT_TYPE_F32, NULL),
            RISKSEG_STATUS_NOTHING_IN_FLIGHT);
     /* Record checks its handles before the stream does anything. */
@@ -337,6 +338,8 @@ static void check_formats(void) {
     int seen_obstacle = 0;
 
     for (int i = 0; i < N; i++) s[i] = new_stream();
+    /* Without timestamps the output is the same, the timings zero. */
+    OK(riskseg_stream_set_timings(s[1], false));
     for (unsigned f = 0; f < FRAMES; f++) {
         make_frame(f, rgb);
         riskseg_timings t;
@@ -350,8 +353,11 @@ static void check_formats(void) {
         for (int i = 1; i < N - 1; i++) {
             stride = lay_out(rgb, &layouts[i], staged);
             memset(out_f32, 0x55, sizeof out_f32);
+            riskseg_timings none;
+            memset(&none, 0xff, sizeof none);
             OK(riskseg_stream_process(s[i], staged, stride, layouts[i].format, out_f32 + 1,
-                                      f32_stride, RISKSEG_OUTPUT_TYPE_F32, NULL));
+                                      f32_stride, RISKSEG_OUTPUT_TYPE_F32, &none));
+            if (i == 1) CHECK(none.available == 0 && none.total_ms == 0);
             for (unsigned y = 0; y < H; y++) {
                 float row[W];
                 memcpy(row, out_f32 + 1 + y * f32_stride, sizeof row);
