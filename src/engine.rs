@@ -104,6 +104,10 @@ pub(crate) struct Context {
     pub timestamps: bool,
     pub timestamp_mask: u64,
     pub use_subgroup: bool,
+    /// A CPU device (lavapipe), whose device memory is host memory: streams
+    /// write frames into and read outputs from their device buffers
+    /// directly, without copies (src/stream.rs `Stream::direct`).
+    pub host_memory: bool,
     /// False for a caller's device: riskseg destroys only what it made.
     pub owns_device: bool,
     /// Signaled by [`Engine::process_batch`]'s submission; made once.
@@ -315,6 +319,7 @@ impl Engine {
                 }
             };
         let bits = caps.timestamp_bits;
+        let host_memory = caps.props.device_type == vk::PhysicalDeviceType::CPU;
         let ctx = Context {
             device,
             queue: Mutex::new(queue),
@@ -331,6 +336,7 @@ impl Engine {
                 (1u64 << bits) - 1
             },
             use_subgroup,
+            host_memory,
             owns_device,
             batch_fence: Mutex::new(batch_fence),
             instance,

@@ -104,6 +104,11 @@ struct Io {
     timestamps: bool,
     /// Copy mask bits from `input` right after the frame; else clear them.
     mask: bool,
+    /// The host wrote the frame and the mask into their buffers, and
+    /// learning writes p(obstacle) straight into the readback buffer
+    /// (descriptor set 3), made host-readable after it ([`Stream`]'s
+    /// `direct`); `input` and `output` are None.
+    direct: bool,
 }
 
 /// What one recorded submission does.
@@ -201,7 +206,9 @@ pub struct Stream {
     /// Read-only texel views of the buffers, in `TEXEL_VIEWS` order.
     views: [vk::BufferView; TEXEL_VIEWS.len()],
     desc_pool: vk::DescriptorPool,
-    sets: [vk::DescriptorSet; 3],
+    /// 0: src = stat, dst = A; 1: A -> B; 2: B -> A (the annealing
+    /// ping-pong); 3: src = the final state, dst = the readback buffer.
+    sets: [vk::DescriptorSet; 4],
     cmd_pool: vk::CommandPool,
     cmd: vk::CommandBuffer,
     fence: vk::Fence,
@@ -215,6 +222,12 @@ pub struct Stream {
     timings: bool,
     /// Whether the last prepared frame recorded them.
     pending_stamped: bool,
+    /// On a CPU device (lavapipe, `Context::host_memory`) the frame and
+    /// mask buffers are host-visible and the host writes them directly,
+    /// and learning writes the output into the mapped readback buffer: no
+    /// upload or readback copy, no transfer barrier. On a GPU the shaders
+    /// keep device-local buffers and the copies.
+    direct: bool,
 }
 
 const U1: vk::Format = vk::Format::R32_UINT;
@@ -347,7 +360,7 @@ impl Stream {
             readback: Buffer::empty(),
             views: [vk::BufferView::null(); TEXEL_VIEWS.len()],
             desc_pool: vk::DescriptorPool::null(),
-            sets: [vk::DescriptorSet::null(); 3],
+            sets: [vk::DescriptorSet::null(); 4],
             cmd_pool: vk::CommandPool::null(),
             cmd: vk::CommandBuffer::null(),
             fence: vk::Fence::null(),
@@ -357,6 +370,7 @@ impl Stream {
             pending: (0, 0),
             timings: true,
             pending_stamped: false,
+            direct: ctx.host_memory,
         };
         // On failure `s` drops and frees whatever was created.
         s.create_resources(npix, k)?;
@@ -398,30 +412,31 @@ impl Stream {
                 } else {
                     storage
                 };
-                let buf = Buffer::new(
-                    d,
-                    &mut alloc,
-                    name,
-                    buf_bytes(b, npix, k),
-                    usage,
-                    MemoryLocation::GpuOnly,
-                )?;
+                let location = if self.direct && matches!(b, Buf::Frame | Buf::Mask) {
+                    MemoryLocation::CpuToGpu
+                } else {
+                    MemoryLocation::GpuOnly
+                };
+                let buf = Buffer::new(d, &mut alloc, name, buf_bytes(b, npix, k), usage, location)?;
                 self.bufs.push(buf);
             }
-            self.upload = Buffer::new(
-                d,
-                &mut alloc,
-                "frame upload",
-                4 * npix + buf_bytes(Buf::Mask, npix, k),
-                vk::BufferUsageFlags::TRANSFER_SRC,
-                MemoryLocation::CpuToGpu,
-            )?;
+            if !self.direct {
+                self.upload = Buffer::new(
+                    d,
+                    &mut alloc,
+                    "frame upload",
+                    4 * npix + buf_bytes(Buf::Mask, npix, k),
+                    vk::BufferUsageFlags::TRANSFER_SRC,
+                    MemoryLocation::CpuToGpu,
+                )?;
+            }
+            // Whole quads: the quad shaders store the output four at a time.
             self.readback = Buffer::new(
                 d,
                 &mut alloc,
                 "p(obstacle) readback",
-                4 * npix,
-                vk::BufferUsageFlags::TRANSFER_DST,
+                4 * npix.next_multiple_of(4),
+                vk::BufferUsageFlags::TRANSFER_DST | vk::BufferUsageFlags::STORAGE_BUFFER,
                 MemoryLocation::GpuToCpu,
             )?;
         }
@@ -443,41 +458,45 @@ impl Stream {
         let sizes = [
             vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_BUFFER)
-                .descriptor_count(3 * BINDINGS),
+                .descriptor_count(4 * BINDINGS),
             vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_TEXEL_BUFFER)
-                .descriptor_count(3 * TEXEL_BINDINGS),
+                .descriptor_count(4 * TEXEL_BINDINGS),
         ];
         let info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(3)
+            .max_sets(4)
             .pool_sizes(&sizes);
         // SAFETY: valid device.
         self.desc_pool =
             unsafe { d.create_descriptor_pool(&info, None) }.vk("vkCreateDescriptorPool")?;
-        let layouts = [ctx.pipelines.set_layout; 3];
+        let layouts = [ctx.pipelines.set_layout; 4];
         let info = vk::DescriptorSetAllocateInfo::default()
             .descriptor_pool(self.desc_pool)
             .set_layouts(&layouts);
         // SAFETY: pool sized for these sets.
         let sets = unsafe { d.allocate_descriptor_sets(&info) }.vk("vkAllocateDescriptorSets")?;
         self.sets.copy_from_slice(&sets);
-        // Set 0: src = stat, dst = A; set 1: A -> B; set 2: B -> A.
+        // Set 0: src = stat, dst = A; set 1: A -> B; set 2: B -> A; set 3:
+        // the final state -> the readback buffer.
+        let buffer = |b: Buf| self.bufs[b as usize].buffer;
+        let (_, last, _) = self.route();
         let routing = [
-            (Buf::Stat, Buf::StateA),
-            (Buf::StateA, Buf::StateB),
-            (Buf::StateB, Buf::StateA),
+            (Buf::Stat, buffer(Buf::StateA)),
+            (Buf::StateA, buffer(Buf::StateB)),
+            (Buf::StateB, buffer(Buf::StateA)),
+            (last, self.readback.buffer),
         ];
         for (set, (src, dst)) in self.sets.iter().zip(routing) {
             let infos: Vec<[vk::DescriptorBufferInfo; 1]> = ALL_BUFS
                 .iter()
                 .map(|&b| {
-                    let b = match b {
-                        Buf::StateA => src,
+                    let handle = match b {
+                        Buf::StateA => buffer(src),
                         Buf::StateB => dst,
-                        other => other,
+                        other => buffer(other),
                     };
                     [vk::DescriptorBufferInfo::default()
-                        .buffer(self.bufs[b as usize].buffer)
+                        .buffer(handle)
                         .range(vk::WHOLE_SIZE)]
                 })
                 .collect();
@@ -679,13 +698,15 @@ impl Stream {
             }
         }
         self.stage_frame(input)?;
+        let direct = self.direct;
         let plan = Plan {
             io: Io {
-                input: Some((self.upload.buffer, 0)),
-                output: Some((self.readback.buffer, 0)),
+                input: (!direct).then_some((self.upload.buffer, 0)),
+                output: (!direct).then_some((self.readback.buffer, 0)),
                 host_read: true,
                 timestamps: self.timings,
                 mask: input.known.is_some(),
+                direct,
             },
             edges: true,
             classify: true,
@@ -754,11 +775,25 @@ impl Stream {
             input.stride,
         );
         let n = self.npix();
-        let dst = self.upload.mapped_mut().ok_or(Error::Vulkan {
+        let unmapped = || Error::Vulkan {
             call: "vkMapMemory",
             result: vk::Result::ERROR_MEMORY_MAP_FAILED,
-        })?;
-        let (frame, mask) = dst.split_at_mut(4 * n);
+        };
+        // Direct: into the host-visible frame and mask buffers themselves;
+        // else into the upload buffer, frame then mask bits.
+        let (frame, mask) = if self.direct {
+            let (head, tail) = self.bufs.split_at_mut(Buf::Mask as usize);
+            let frame = head[Buf::Frame as usize]
+                .mapped_mut()
+                .ok_or_else(unmapped)?;
+            let mask = tail[0].mapped_mut().ok_or_else(unmapped)?;
+            (&mut frame[..4 * n], mask)
+        } else {
+            self.upload
+                .mapped_mut()
+                .ok_or_else(unmapped)?
+                .split_at_mut(4 * n)
+        };
         let (r, b) = if input.format.swapped() {
             (2, 0)
         } else {
@@ -778,6 +813,9 @@ impl Stream {
                     .fold(0u32, |acc, (i, &v)| acc | u32::from(v != 0) << i);
                 word.copy_from_slice(&bits.to_le_bytes());
             }
+        } else if self.direct {
+            // (The copy path clears the mask with a fill on the device.)
+            mask.fill(0);
         }
         Ok(())
     }
@@ -823,6 +861,7 @@ impl Stream {
                 host_read: false,
                 timestamps: false,
                 mask: false,
+                direct: false,
             },
             edges: true,
             classify: true,
@@ -850,6 +889,7 @@ impl Stream {
                 host_read: false,
                 timestamps: true,
                 mask: false,
+                direct: false,
             },
             edges: stages.contains(&Stage::Edges),
             classify: stages.contains(&Stage::Classify),
@@ -1002,6 +1042,8 @@ impl Stream {
         let buf = |b: Buf| self.bufs[b as usize].buffer;
         let bytes = 4 * self.npix() as u64;
         let (learn_set, _, out_buf) = self.route();
+        // Direct frames: learning writes the output into the readback buffer.
+        let learn_set = if plan.io.direct { 3 } else { learn_set };
         // Four pixels per invocation where the pixel count allows.
         let quads = push.npix % 4 == 0;
         type St = vk::PipelineStageFlags2;
@@ -1102,6 +1144,9 @@ impl Stream {
                 }
             }
             stamp(St::COMPUTE_SHADER, 5);
+            if plan.io.direct {
+                barrier(command::COMPUTE_TO_HOST);
+            }
             if let Some((dst, offset)) = plan.io.output {
                 barrier(command::COMPUTE_TO_COPY);
                 let region = [vk::BufferCopy::default().dst_offset(offset).size(bytes)];

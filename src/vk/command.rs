@@ -63,6 +63,15 @@ pub const COMPUTE_TO_INDIRECT: Hazard = Hazard {
     ),
 };
 
+/// Shader writes of the output straight into the mapped readback buffer
+/// (a CPU device's direct frames) before the host reads it.
+pub const COMPUTE_TO_HOST: Hazard = Hazard {
+    src_stage: S::COMPUTE_SHADER,
+    src_access: A::SHADER_STORAGE_WRITE,
+    dst_stage: S::HOST,
+    dst_access: A::HOST_READ,
+};
+
 /// Shader writes (the output p(obstacle)) before the readback copy.
 pub const COMPUTE_TO_COPY: Hazard = Hazard {
     src_stage: S::COMPUTE_SHADER,
