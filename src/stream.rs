@@ -842,7 +842,10 @@ impl Stream {
     /// `cb` must be a primary command buffer in the recording state on this
     /// engine's device and outside a render pass; the buffers must be valid
     /// and large enough; the stream's buffers must not be in use by another
-    /// submission that is not ordered before this one.
+    /// submission that is not ordered before this one. On a CPU device,
+    /// where [`Stream::submit`] writes the frame into the stream's own
+    /// buffer from the host (direct frames), the work recorded here must
+    /// have completed before this stream submits a frame of its own.
     pub unsafe fn record_into(
         &mut self,
         cb: vk::CommandBuffer,

@@ -753,7 +753,10 @@ pub unsafe extern "C" fn riskseg_stream_wait(
 ///   with its own barrier against its earlier work on the same queue, so
 ///   frames of one stream may follow each other in one command buffer or
 ///   in submissions to the same queue in recording order; otherwise the
-///   earlier submission must have completed.
+///   earlier submission must have completed. On a CPU device, where
+///   `riskseg_stream_process` and `_submit` write the frame into the
+///   stream's own buffer from the host, a recorded frame must have
+///   completed before the stream processes or submits one of its own.
 ///
 /// The stream's frame counter advances when this returns OK, so a
 /// recorded frame must be submitted. `RISKSEG_STATUS_BUSY` while a frame
