@@ -175,6 +175,10 @@ fn masked_pixels_keep_their_model_and_report_known() {
     let start = model_at_start.unwrap();
     let end = with.model().unwrap();
     let clean_end = without.model().unwrap();
+    // A frame without a mask after masked ones: no pixel is known any more
+    // (on a CPU device the host clears the mask in the stream's buffer).
+    with.process_into(&background, &mut out).unwrap();
+    assert!(out.iter().all(|&v| v != KNOWN), "a stale mask");
     let n = w * h;
     for p in 0..n {
         let (x, y) = (p % w, p / w);
