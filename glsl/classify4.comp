@@ -2,6 +2,11 @@
 // Stage 2, four pixels per invocation (pixel count a multiple of 4): the
 // same function as classify.comp, per pixel, with the loads and stores of
 // four pixels merged into one. Twin: src/reference/bnn.rs.
+//
+// With FLAG_PENDING it first applies the previous frame's weight update
+// (eq. 9, src/reference/learn.rs), deferred to here so that the model is
+// read once for both: learn4.comp and replace4.comp leave it to this pass
+// for every pixel not marked AUX_SKIP, and src is that frame's final p(b).
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
@@ -17,6 +22,23 @@ void main() {
     [[unroll]] for (int c = 0; c < 4; ++c) {
         v[c] = unpack_rgb(f[c]);
     }
+    bool pending = (pc.flags & FLAG_PENDING) != 0u;
+    bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
+    // The previous frame's p(b) and aux (read before this pass rewrites aux).
+    vec4 pb = imageLoad(src4_t, int(q));
+    uint auxw = load_aux4(q);
+    // `precise`: no fused multiply-add, bit-identical to the reference.
+    precise vec4 bt;
+    precise vec4 decay;
+    uvec4 winner;
+    bvec4 learns;
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        bt[c] = conditional ? pc.beta * pb[c] : pc.beta;
+        decay[c] = 1.0 - bt[c] * pc.inv_k;
+        uint a = (auxw >> (8u * uint(c))) & 0xFFu;
+        winner[c] = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
+        learns[c] = pending && (a & AUX_SKIP) == 0u;
+    }
     vec4 num = vec4(0.0);
     vec4 den = vec4(0.0);
     uvec4 best = uvec4(0xFFFFFFFFu);
@@ -25,7 +47,17 @@ void main() {
     uint bound = slots_bound(q);
     for (uint i = 0u; i < bound; ++i) {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
-        vec4 w = imageLoad(weights4_t, model_index4(i, q));
+        vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
+        precise vec4 w = w0;
+        [[unroll]] for (int c = 0; c < 4; ++c) {
+            bool occ = (pq[c] & OCCUPIED) != 0u;
+            float bonus = i == winner[c] ? bt[c] : 0.0;
+            precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
+            w[c] = learns[c] && occ ? wc : w0[c];
+        }
+        if (pending) {
+            weights4[model_index4(i, q)] = w;
+        }
         // Branch-free (selects, not ifs): on lavapipe an if costs mask
         // bookkeeping on every value it assigns.
         [[unroll]] for (int c = 0; c < 4; ++c) {
@@ -39,6 +71,9 @@ void main() {
             best_d2[c] = better ? d2 : best_d2[c];
             best[c] = better ? i : best[c];
         }
+    }
+    if ((pc.flags & FLAG_UPDATE_ONLY) != 0u) {
+        return;
     }
     stat4[q] = num / (den + pc.novelty);
     uint packed = 0u;

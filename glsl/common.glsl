@@ -35,10 +35,19 @@ const uint FLAG_CONDITIONAL = 1u;
 const uint FLAG_PAPER_EQ3 = 2u;
 const uint FLAG_POSTERIOR = 4u;  // new prototypes take max(w_new, p(b))
 const uint FLAG_CALIBRATE = 8u; // calibrate the output p(obstacle)
+// classify4: first apply the previous frame's deferred weight update (its
+// p(b) in src, its aux, the learning fields of this push), storing the
+// weights (src/stream.rs `Stream::pending`).
+const uint FLAG_PENDING = 16u;
+// classify4: that update alone, no classification stored (a flush).
+const uint FLAG_UPDATE_ONLY = 32u;
 
 const uint OCCUPIED = 0xFF000000u;
 const uint AUX_HAS = 0x80u;
 const uint AUX_ACTIVE = 0x40u;
+// Set by learning (learn4, replace4): the deferred weight update skips the
+// pixel (known, or already learned by replace4).
+const uint AUX_SKIP = 0x20u;
 const uint AUX_INDEX = 0x1Fu;
 
 layout(std430, set = 0, binding = 0) readonly buffer Frame { uint frame[]; };

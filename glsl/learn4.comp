@@ -1,15 +1,17 @@
 #version 460
 // Stage 4, four pixels per invocation (pixel count a multiple of 4): with
-// replace4.comp, the same function as learn.comp, per pixel, with the
-// loads of four pixels and the weight and output stores merged into one.
-// Twin: src/reference/learn.rs.
+// replace4.comp and the deferred update in classify4.comp, the same
+// function as learn.comp, per pixel. Twin: src/reference/learn.rs.
 //
-// This pass updates the weights and writes the output; a quad with a pixel
+// This pass writes the output, marks in aux the pixels the deferred weight
+// update skips (AUX_SKIP: known pixels) and appends the quads with a pixel
 // that replaces a prototype (not active, allowed to replace: a few percent
-// of the quads once the model has formed) is appended to a list, and
-// replace4.comp picks the slot and stores the prototype for those alone.
-// On lavapipe both sides of an if run, so the victim search and the
-// replacement stores cost every quad when done here (docs/performance.md).
+// of the quads once the model has formed) to a list; replace4.comp learns
+// those quads whole. Every other pixel's weights are updated by the next
+// frame's classify4.comp, which reads the model anyway (or by a flush,
+// src/stream.rs `Stream::pending`). On lavapipe both sides of an if run,
+// so the victim search and the replacement stores cost every quad when
+// done here (docs/performance.md).
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
@@ -28,7 +30,6 @@ void main() {
     vec4 pb = imageLoad(src4_t, int(q));
     uint auxw = load_aux4(q);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
-    bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
 
     vec4 po = vec4(1.0) - pb;
     if ((pc.flags & FLAG_CALIBRATE) != 0u) {
@@ -43,34 +44,6 @@ void main() {
     }
     dst4[q] = po;
 
-    // `precise`: no fused multiply-add, bit-identical to the reference.
-    precise vec4 bt;
-    precise vec4 decay;
-    uvec4 winner;
-    [[unroll]] for (int c = 0; c < 4; ++c) {
-        bt[c] = conditional ? pc.beta * pb[c] : pc.beta;
-        decay[c] = 1.0 - bt[c] * pc.inv_k;
-        uint a = (auxw >> (8u * uint(c))) & 0xFFu;
-        winner[c] = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
-    }
-    // Slots from slots_bound(q) on are empty for all four pixels.
-    uint bound = slots_bound(q);
-    for (uint i = 0u; i < bound; ++i) {
-        uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
-        vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
-        precise vec4 w = w0;
-        // Branch-free (selects, not ifs): on lavapipe an if costs mask
-        // bookkeeping on every value it assigns.
-        [[unroll]] for (int c = 0; c < 4; ++c) {
-            bool learns = ((known >> uint(c)) & 1u) == 0u;
-            bool occ = (pq[c] & OCCUPIED) != 0u;
-            float bonus = i == winner[c] ? bt[c] : 0.0;
-            precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
-            bool upd = learns && occ;
-            w[c] = upd ? wc : w0[c];
-        }
-        weights4[model_index4(i, q)] = w;
-    }
     uint replaces = 0u;
     [[unroll]] for (int c = 0; c < 4; ++c) {
         uint a = (auxw >> (8u * uint(c))) & 0xFFu;
@@ -79,6 +52,11 @@ void main() {
         bool learns = ((known >> uint(c)) & 1u) == 0u;
         replaces |= learns && !is_active && allowed ? 1u << uint(c) : 0u;
     }
+    uint skip = 0u;
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        skip |= ((known >> uint(c)) & 1u) != 0u ? AUX_SKIP << (8u * uint(c)) : 0u;
+    }
+    aux4[q] = auxw | skip;
     if (replaces != 0u) {
         replace_list[atomicAdd(replace_accum, 1u)] = q;
     }

@@ -1,14 +1,14 @@
 #version 460
-// Stage 4, second part (pixel count a multiple of 4): prototype replacement
-// for the quads learn4.comp listed, one invocation per listed quad, after
-// learn4.comp has updated their weights. Twin: the replacement at the end
-// of src/reference/learn.rs `learn_pixel`.
+// Stage 4, second part (pixel count a multiple of 4): the quads learn4.comp
+// listed, learned whole here, one invocation per listed quad: the weight
+// update of every pixel (which the next frame's classify4.comp then skips:
+// AUX_SKIP), then prototype replacement. Twin: src/reference/learn.rs
+// `learn_pixel`.
 //
 // A pixel that is not active and is allowed to replace takes the first
 // empty slot, else the occupied slot of least key (w, or |w − 0.5| with
 // FLAG_PAPER_EQ3; the first such slot on ties) over the weights as updated
-// this frame, which learn4.comp stored bit for bit as the reference
-// computes them.
+// this frame, computed here as the reference computes them.
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
@@ -25,6 +25,16 @@ void main() {
     uint auxw = load_aux4(q);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
     bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
+    // `precise`: no fused multiply-add, bit-identical to the reference.
+    precise vec4 bt;
+    precise vec4 decay;
+    uvec4 winner;
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        bt[c] = conditional ? pc.beta * pb[c] : pc.beta;
+        decay[c] = 1.0 - bt[c] * pc.inv_k;
+        uint a = (auxw >> (8u * uint(c))) & 0xFFu;
+        winner[c] = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
+    }
 
     uvec4 empty = uvec4(0xFFFFFFFFu);
     uvec4 victim = uvec4(0xFFFFFFFFu);
@@ -33,15 +43,22 @@ void main() {
     uint bound = slots_bound(q);
     for (uint i = 0u; i < bound; ++i) {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
-        vec4 w = imageLoad(weights4_t, model_index4(i, q));
+        vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
+        precise vec4 w = w0;
         [[unroll]] for (int c = 0; c < 4; ++c) {
+            bool learns = ((known >> uint(c)) & 1u) == 0u;
             bool occ = (pq[c] & OCCUPIED) != 0u;
-            empty[c] = !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c];
-            float key = eq3 ? abs(w[c] - 0.5) : w[c];
-            bool better = occ && key < victim_key[c];
+            float bonus = i == winner[c] ? bt[c] : 0.0;
+            precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
+            bool upd = learns && occ;
+            w[c] = upd ? wc : w0[c];
+            empty[c] = learns && !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c];
+            float key = eq3 ? abs(wc - 0.5) : wc;
+            bool better = upd && key < victim_key[c];
             victim_key[c] = better ? key : victim_key[c];
             victim[c] = better ? i : victim[c];
         }
+        weights4[model_index4(i, q)] = w;
     }
     uvec4 f = imageLoad(frame4_t, int(q));
     uint slots = imageLoad(slots_t, int(q)).r;
@@ -70,4 +87,6 @@ void main() {
     if (slots_out != slots) {
         slots4[q] = slots_out;
     }
+    // Learned: the next frame's deferred update skips all four pixels.
+    aux4[q] = auxw | (AUX_SKIP * 0x01010101u);
 }

@@ -20,10 +20,13 @@ def stage_bytes(k, k_max, steps=4):
     return {
         "upload": 4 + 4 + 1 / 8 + 1 / 8,
         "edges": 4 + 1 / 8,
-        # slots in use 1 (read), frame 4, k prototypes and weights, stat 4, aux 1
-        "classify": 1 + 4 + 4 * k + 4 * k + 4 + 1,
+        # slots 1, frame 4, k prototypes and weights, the previous final
+        # state 4 and aux 1 (the deferred weight update); weights 4k, stat 4,
+        # aux 1 written
+        "classify": 1 + 4 + 4 * k + 4 * k + 4 + 1 + 4 * k + 4 + 1,
         "anneal": dispatches * (4 + 4 + 1 / 8 + 1 / 8 + 4),
-        "learn": 1 + 4 + 1 + 1 / 8 + 4 * k + 4 * k + 4 * k + 4,
+        # final state 4, aux 1, mask 1/8; output 4, aux 1 written
+        "learn": 4 + 1 + 1 / 8 + 4 + 1,
         "readback": 4 + 4,
     }
 

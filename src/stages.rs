@@ -56,6 +56,10 @@ const FLAG_CONDITIONAL: u32 = 1;
 const FLAG_PAPER_EQ3: u32 = 2;
 const FLAG_POSTERIOR: u32 = 4;
 const FLAG_CALIBRATE: u32 = 8;
+/// classify4: apply the previous frame's deferred weight update first.
+pub(crate) const FLAG_PENDING: u32 = 16;
+/// classify4: that update alone (a flush), no classification stored.
+pub(crate) const FLAG_UPDATE_ONLY: u32 = 32;
 
 impl Push {
     pub fn new(params: &Params, width: u32, height: u32, mode: FrameLearning) -> Self {

@@ -15,7 +15,7 @@ use crate::error::{Error, Result, VkCall};
 use crate::params::Params;
 use crate::reference::learn::FrameLearning;
 use crate::reference::Model;
-use crate::stages::{Dispatch, Push, Stage};
+use crate::stages::{Dispatch, Push, Stage, FLAG_PENDING, FLAG_UPDATE_ONLY};
 use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
 use crate::vk::pipeline::{BINDINGS, TEXEL_BINDINGS};
@@ -120,6 +120,12 @@ struct Plan {
     anneal: bool,
     learn: bool,
     mode: FrameLearning,
+    /// The previous frame's deferred weight update, applied by this
+    /// frame's classification (quad path).
+    deferred: Option<FrameLearning>,
+    /// Apply this frame's weight update in the same submission instead of
+    /// deferring it (stage tests).
+    learn_now: bool,
 }
 
 /// p(obstacle) reported for a known (masked) pixel: outside [0, 1], so a
@@ -228,6 +234,16 @@ pub struct Stream {
     /// upload or readback copy, no transfer barrier. On a GPU the shaders
     /// keep device-local buffers and the copies.
     direct: bool,
+    /// The weight update of the last frame, not yet applied (quad path):
+    /// learning leaves it to the next frame's classification, which reads
+    /// the model anyway (glsl/classify4.comp `FLAG_PENDING`), so the model
+    /// is read once per frame instead of twice. Its p(b) stays in the final
+    /// state buffer and its winners and skip marks in `aux` until then;
+    /// [`Stream::model`] and `run_stages` apply it first, `set_model` and
+    /// `clear_model` drop it.
+    deferred: Option<FrameLearning>,
+    /// `deferred` before the last prepared frame ([`Stream::unprepare`]).
+    deferred_before: Option<FrameLearning>,
 }
 
 const U1: vk::Format = vk::Format::R32_UINT;
@@ -371,6 +387,8 @@ impl Stream {
             timings: true,
             pending_stamped: false,
             direct: ctx.host_memory,
+            deferred: None,
+            deferred_before: None,
         };
         // On failure `s` drops and frees whatever was created.
         s.create_resources(npix, k)?;
@@ -562,6 +580,7 @@ impl Stream {
     /// Undoes [`Stream::prepare`] when its submission never happened.
     pub(crate) fn unprepare(&mut self) {
         self.frame_index = self.pending.0;
+        self.deferred = self.deferred_before;
     }
 
     /// Whether [`Stream::process`], [`Stream::submit`] and batches record
@@ -713,8 +732,12 @@ impl Stream {
             anneal: true,
             learn: true,
             mode: FrameLearning::for_frame(&self.params, self.frame_index),
+            deferred: self.deferred,
+            learn_now: false,
         };
         self.record_own(&plan)?;
+        self.deferred_before = self.deferred;
+        self.deferred = self.defers().then_some(plan.mode);
         self.pending = (self.frame_index, input.timestamp_ns);
         self.pending_stamped = self.timings;
         self.frame_index += 1;
@@ -871,9 +894,12 @@ impl Stream {
             anneal: true,
             learn: true,
             mode: FrameLearning::for_frame(&self.params, self.frame_index),
+            deferred: self.deferred,
+            learn_now: false,
         };
         // SAFETY: forwarded from the caller.
         unsafe { self.record(cb, &plan) };
+        self.deferred = self.defers().then_some(plan.mode);
         self.frame_index += 1;
         Ok(())
     }
@@ -885,6 +911,7 @@ impl Stream {
         if self.in_flight {
             return Err(Error::InFlight);
         }
+        self.apply_deferred()?;
         let plan = Plan {
             io: Io {
                 input: None,
@@ -899,6 +926,8 @@ impl Stream {
             anneal: stages.contains(&Stage::Anneal),
             learn: stages.contains(&Stage::Learn),
             mode: FrameLearning::for_frame(&self.params, self.frame_index),
+            deferred: None,
+            learn_now: true,
         };
         self.record_own(&plan)?;
         self.submit_cmd()?;
@@ -1092,7 +1121,16 @@ impl Stream {
             stamp(St::COMPUTE_SHADER, 2);
             if plan.classify {
                 if quads {
-                    run.run(ctx.pipelines.classify4, self.sets[0], &push, 4);
+                    match plan.deferred {
+                        // The previous frame's weight update first; src is
+                        // its final p(b) (the learning set's src).
+                        Some(mode) => {
+                            let mut p = Push::new(&self.params, self.width, self.height, mode);
+                            p.flags |= FLAG_PENDING;
+                            run.run(ctx.pipelines.classify4, self.sets[learn_set], &p, 4);
+                        }
+                        None => run.run(ctx.pipelines.classify4, self.sets[0], &push, 4),
+                    }
                 } else {
                     run.run(ctx.pipelines.classify, self.sets[0], &push, 1);
                 }
@@ -1142,6 +1180,10 @@ impl Stream {
                     run.run_groups(ctx.pipelines.replace_args, set, &push, [1, 1, 1]);
                     barrier(command::COMPUTE_TO_INDIRECT);
                     run.run_indirect(ctx.pipelines.replace4, set, &push, buf(Buf::ReplaceArgs));
+                    if plan.learn_now {
+                        barrier(command::COMPUTE_TO_COMPUTE);
+                        self.record_update_only(cb, plan.mode);
+                    }
                 } else {
                     run.run(ctx.pipelines.learn, self.sets[learn_set], &push, 1);
                 }
@@ -1160,6 +1202,55 @@ impl Stream {
             }
             stamp(St::ALL_COMMANDS, 6);
         }
+    }
+
+    /// Whether learning defers its weight update to the next frame's
+    /// classification: the quad path (glsl/classify4.comp).
+    fn defers(&self) -> bool {
+        self.npix() % 4 == 0
+    }
+
+    /// Applies the last frame's deferred weight update now, in a submission
+    /// of its own (before the model is read or stages run alone).
+    fn apply_deferred(&mut self) -> Result<()> {
+        let Some(mode) = self.deferred else {
+            return Ok(());
+        };
+        self.rerecord(|s, cb| {
+            let ctx = &s.ctx;
+            let (d, sync2) = (&ctx.device, &ctx.sync2);
+            // SAFETY: `cb` is recording on this stream's device.
+            unsafe {
+                sync2.barrier(d, cb, command::PREVIOUS_FRAME);
+                s.record_update_only(cb, mode);
+            }
+        })?;
+        self.submit_cmd()?;
+        self.wait_cmd()?;
+        self.deferred = None;
+        Ok(())
+    }
+
+    /// Records classify4 as the weight update of `mode`'s frame alone
+    /// (`FLAG_PENDING | FLAG_UPDATE_ONLY`), over the set whose src is the
+    /// final state.
+    ///
+    /// # Safety
+    /// `cb` must be recording on this stream's device.
+    unsafe fn record_update_only(&self, cb: vk::CommandBuffer, mode: FrameLearning) {
+        let ctx = &self.ctx;
+        let run = Dispatch {
+            device: &ctx.device,
+            cb,
+            layout: ctx.pipelines.layout,
+            workgroup: ctx.pipelines.workgroup,
+            max_groups_x: ctx.limits.max_compute_work_group_count[0],
+        };
+        let mut push = Push::new(&self.params, self.width, self.height, mode);
+        push.flags |= FLAG_PENDING | FLAG_UPDATE_ONLY;
+        let set = self.sets[self.route().0];
+        // SAFETY: forwarded from the caller.
+        unsafe { run.run(ctx.pipelines.classify4, set, &push, 4) };
     }
 
     /// Runs `f` in a one-off submission ordered after all earlier work.
@@ -1260,6 +1351,7 @@ impl Stream {
         self.fill_buffer(Buf::Protos, 0)?;
         self.fill_buffer(Buf::Weights, 0)?;
         self.fill_buffer(Buf::Slots, 0)?;
+        self.deferred = None;
         self.frame_index = 0;
         Ok(())
     }
@@ -1267,6 +1359,7 @@ impl Stream {
     /// Reads the model (prototypes and weights) back from the GPU, in the
     /// reference's layout (prototype-major over all pixels).
     pub fn model(&mut self) -> Result<Model> {
+        self.apply_deferred()?;
         let (n, k) = (self.npix(), self.params.k as usize);
         let from_device = |dev: &[u32]| -> Vec<u32> {
             (0..k)
@@ -1311,7 +1404,10 @@ impl Stream {
         let w = to_device(&mut model.weights.iter().map(|w| w.to_bits()));
         self.write_buffer(Buf::Protos, &p)?;
         self.write_buffer(Buf::Weights, &w)?;
-        self.write_buffer(Buf::Slots, &slots_in_use(model))
+        self.write_buffer(Buf::Slots, &slots_in_use(model))?;
+        // The model is replaced whole: the last frame's update is moot.
+        self.deferred = None;
+        Ok(())
     }
 }
 

@@ -200,3 +200,31 @@ fn sleeping_person_fades_under_traditional_learning() {
         "traditional learning kept the still object: max p(obstacle) {max}"
     );
 }
+
+/// Learning deferred to the next frame's classification (the quad path)
+/// gives the same outputs and model, bit for bit, as learning applied at
+/// once: one stream reads its model after every frame (which applies the
+/// pending update), the other never does until the end.
+#[test]
+fn deferred_learning_is_exact() {
+    let mut rng = Rng::new(seed("deferred_learning_is_exact"));
+    let (w, h) = (36usize, 29usize);
+    let params = Params {
+        bootstrap_frames: 10,
+        ..Params::default()
+    };
+    let engine = common::engine();
+    let mut at_once = engine.create_stream(w as u32, h as u32, &params).unwrap();
+    let mut deferred = engine.create_stream(w as u32, h as u32, &params).unwrap();
+    let scene = Scene::new(&mut rng, w, h);
+    for t in 0..60usize {
+        let object = Some(((t / 2) % w, 5, 9, [250, 20, 20]));
+        let rgb = scene.frame(&mut rng, object);
+        let (a, _) = at_once.process(&rgb).unwrap();
+        let _ = at_once.model().unwrap();
+        let (b, _) = deferred.process(&rgb).unwrap();
+        assert_eq!(a, b, "frame {t}: outputs differ");
+    }
+    assert_eq!(at_once.model().unwrap(), deferred.model().unwrap());
+    common::assert_no_validation_errors(&engine);
+}
