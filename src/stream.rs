@@ -868,7 +868,11 @@ impl Stream {
     /// submission that is not ordered before this one. On a CPU device,
     /// where [`Stream::submit`] writes the frame into the stream's own
     /// buffer from the host (direct frames), the work recorded here must
-    /// have completed before this stream submits a frame of its own.
+    /// have completed before this stream submits a frame of its own. The
+    /// recorded frame leaves its weight update to the next frame (the quad
+    /// path, [`Stream`]'s `deferred`), so it must also have completed before
+    /// the model is read ([`Stream::model`], a model file's save), which
+    /// applies that update.
     pub unsafe fn record_into(
         &mut self,
         cb: vk::CommandBuffer,

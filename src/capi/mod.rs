@@ -757,6 +757,9 @@ pub unsafe extern "C" fn riskseg_stream_wait(
 ///   `riskseg_stream_process` and `_submit` write the frame into the
 ///   stream's own buffer from the host, a recorded frame must have
 ///   completed before the stream processes or submits one of its own.
+/// - A recorded frame must have completed before the stream's model is
+///   saved (`riskseg_stream_save_model` applies the frame's weight update,
+///   which learning leaves to the next frame).
 ///
 /// The stream's frame counter advances when this returns OK, so a
 /// recorded frame must be submitted. `RISKSEG_STATUS_BUSY` while a frame
