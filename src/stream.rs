@@ -1361,7 +1361,10 @@ impl Stream {
     }
 
     /// Reads the model (prototypes and weights) back from the GPU, in the
-    /// reference's layout (prototype-major over all pixels).
+    /// reference's layout (prototype-major over all pixels). The last
+    /// frame's weight update, which learning leaves to the next frame's
+    /// classification, is applied first (one submission), so the model is
+    /// the reference's after that frame.
     pub fn model(&mut self) -> Result<Model> {
         self.apply_deferred()?;
         let (n, k) = (self.npix(), self.params.k as usize);
