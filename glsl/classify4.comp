@@ -23,20 +23,16 @@ void main() {
         v[c] = unpack_rgb(f[c]);
     }
     bool pending = (pc.flags & FLAG_PENDING) != 0u;
-    bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
     // The previous frame's p(b) and aux (read before this pass rewrites aux).
     vec4 pb = imageLoad(src4_t, int(q));
     uint auxw = load_aux4(q);
-    // `precise`: no fused multiply-add, bit-identical to the reference.
-    precise vec4 bt;
-    precise vec4 decay;
+    vec4 bt;
     uvec4 winner;
     bvec4 learns;
     [[unroll]] for (int c = 0; c < 4; ++c) {
-        bt[c] = conditional ? pc.beta * pb[c] : pc.beta;
-        decay[c] = 1.0 - bt[c] * pc.inv_k;
         uint a = (auxw >> (8u * uint(c))) & 0xFFu;
-        winner[c] = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
+        bt[c] = learning_rate(pb[c]);
+        winner[c] = aux_winner(a);
         learns[c] = pending && (a & AUX_SKIP) == 0u;
     }
     vec4 num = vec4(0.0);
@@ -48,20 +44,13 @@ void main() {
     for (uint i = 0u; i < bound; ++i) {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
         vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
-        precise vec4 w = w0;
-        [[unroll]] for (int c = 0; c < 4; ++c) {
-            bool occ = (pq[c] & OCCUPIED) != 0u;
-            float bonus = i == winner[c] ? bt[c] : 0.0;
-            precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
-            w[c] = learns[c] && occ ? wc : w0[c];
-        }
-        if (pending) {
-            weights4[model_index4(i, q)] = w;
-        }
+        vec4 w = w0;
         // Branch-free (selects, not ifs): on lavapipe an if costs mask
         // bookkeeping on every value it assigns.
         [[unroll]] for (int c = 0; c < 4; ++c) {
             bool occ = (pq[c] & OCCUPIED) != 0u;
+            float wc = updated_weight(w0[c], bt[c], i == winner[c]);
+            w[c] = learns[c] && occ ? wc : w0[c];
             ivec3 d = v[c] - unpack_rgb(pq[c]);
             uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z);
             float a = occ ? exp(-float(d2) * pc.inv_two_sigma2) : 0.0;
@@ -70,6 +59,9 @@ void main() {
             bool better = occ && d2 < best_d2[c];
             best_d2[c] = better ? d2 : best_d2[c];
             best[c] = better ? i : best[c];
+        }
+        if (pending) {
+            weights4[model_index4(i, q)] = w;
         }
     }
     if ((pc.flags & FLAG_UPDATE_ONLY) != 0u) {

@@ -126,6 +126,24 @@ uint slots_bound(uint q) {
     uint s = imageLoad(slots_t, int(q)).r;
     return max(max(s & 0xFFu, (s >> 8) & 0xFFu), max((s >> 16) & 0xFFu, s >> 24));
 }
+// Eq. 9 (src/reference/learn.rs), for learn.comp, replace4.comp and the
+// deferred update in classify4.comp: β̃ = β·p(b) on conditional frames,
+// else β; an occupied slot's weight decays by β̃/k and the winner's gains
+// β̃, clamped to [0, 1]. `precise`: no fused multiply-add, bit-identical to
+// the reference's separate multiply and add.
+float learning_rate(float pb) {
+    precise float bt = (pc.flags & FLAG_CONDITIONAL) != 0u ? pc.beta * pb : pc.beta;
+    return bt;
+}
+float updated_weight(float w0, float bt, bool winner) {
+    precise float decay = 1.0 - bt * pc.inv_k;
+    precise float w = clamp(decay * w0 + (winner ? bt : 0.0), 0.0, 1.0);
+    return w;
+}
+// The classification winner in aux byte a, or none.
+uint aux_winner(uint a) {
+    return (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
+}
 uint load_aux(uint p) { return (load_aux4(p >> 2) >> (8u * (p & 3u))) & 0xFFu; }
 
 // p(obstacle) written for a known (masked) pixel.

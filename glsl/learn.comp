@@ -30,11 +30,8 @@ void main() {
     uint a = load_aux(p);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
     bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
-    // `precise`: no fused multiply-add, so the update is bit-identical to
-    // the reference's separate multiply and add.
-    precise float bt = conditional ? pc.beta * pb : pc.beta;
-    precise float decay = 1.0 - bt * pc.inv_k;
-    uint winner = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
+    float bt = learning_rate(pb);
+    uint winner = aux_winner(a);
     uint empty = 0xFFFFFFFFu;
     uint victim = 0xFFFFFFFFu;
     float victim_key = uintBitsToFloat(0x7F800000u); // +inf
@@ -46,8 +43,7 @@ void main() {
             }
             continue;
         }
-        float bonus = i == winner ? bt : 0.0;
-        precise float w = clamp(decay * load_weight(j) + bonus, 0.0, 1.0);
+        float w = updated_weight(load_weight(j), bt, i == winner);
         weights[j] = w;
         float key = eq3 ? abs(w - 0.5) : w;
         if (key < victim_key) {

@@ -45,16 +45,14 @@ void main() {
     dst4[q] = po;
 
     uint replaces = 0u;
+    uint skip = 0u;
     [[unroll]] for (int c = 0; c < 4; ++c) {
         uint a = (auxw >> (8u * uint(c))) & 0xFFu;
         bool is_active = (a & AUX_ACTIVE) != 0u;
         bool allowed = !conditional || pb[c] > pc.theta_replace;
         bool learns = ((known >> uint(c)) & 1u) == 0u;
         replaces |= learns && !is_active && allowed ? 1u << uint(c) : 0u;
-    }
-    uint skip = 0u;
-    [[unroll]] for (int c = 0; c < 4; ++c) {
-        skip |= ((known >> uint(c)) & 1u) != 0u ? AUX_SKIP << (8u * uint(c)) : 0u;
+        skip |= learns ? 0u : AUX_SKIP << (8u * uint(c));
     }
     aux4[q] = auxw | skip;
     if (replaces != 0u) {

@@ -25,15 +25,11 @@ void main() {
     uint auxw = load_aux4(q);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
     bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
-    // `precise`: no fused multiply-add, bit-identical to the reference.
-    precise vec4 bt;
-    precise vec4 decay;
+    vec4 bt;
     uvec4 winner;
     [[unroll]] for (int c = 0; c < 4; ++c) {
-        bt[c] = conditional ? pc.beta * pb[c] : pc.beta;
-        decay[c] = 1.0 - bt[c] * pc.inv_k;
-        uint a = (auxw >> (8u * uint(c))) & 0xFFu;
-        winner[c] = (a & AUX_HAS) != 0u ? (a & AUX_INDEX) : 0xFFFFFFFFu;
+        bt[c] = learning_rate(pb[c]);
+        winner[c] = aux_winner((auxw >> (8u * uint(c))) & 0xFFu);
     }
 
     uvec4 empty = uvec4(0xFFFFFFFFu);
@@ -44,12 +40,11 @@ void main() {
     for (uint i = 0u; i < bound; ++i) {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
         vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
-        precise vec4 w = w0;
+        vec4 w = w0;
         [[unroll]] for (int c = 0; c < 4; ++c) {
             bool learns = ((known >> uint(c)) & 1u) == 0u;
             bool occ = (pq[c] & OCCUPIED) != 0u;
-            float bonus = i == winner[c] ? bt[c] : 0.0;
-            precise float wc = clamp(decay[c] * w0[c] + bonus, 0.0, 1.0);
+            float wc = updated_weight(w0[c], bt[c], i == winner[c]);
             bool upd = learns && occ;
             w[c] = upd ? wc : w0[c];
             empty[c] = learns && !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c];

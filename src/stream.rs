@@ -773,10 +773,7 @@ impl Stream {
 
     /// Reads the finished frame's output and timestamps.
     pub(crate) fn finish(&mut self, out: &mut [f32]) -> Result<FrameOutput> {
-        let bytes = self.readback.mapped().ok_or(Error::Vulkan {
-            call: "vkMapMemory",
-            result: vk::Result::ERROR_MEMORY_MAP_FAILED,
-        })?;
+        let bytes = self.readback.mapped().ok_or_else(unmapped)?;
         for (o, b) in out.iter_mut().zip(bytes.chunks_exact(4)) {
             *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         }
@@ -798,10 +795,6 @@ impl Stream {
             input.stride,
         );
         let n = self.npix();
-        let unmapped = || Error::Vulkan {
-            call: "vkMapMemory",
-            result: vk::Result::ERROR_MEMORY_MAP_FAILED,
-        };
         // Direct: into the host-visible frame and mask buffers themselves;
         // else into the upload buffer, frame then mask bits.
         let (frame, mask) = if self.direct {
@@ -1067,13 +1060,7 @@ impl Stream {
                 unsafe { s2.timestamp(d, cb, stage, pool, q) }
             }
         };
-        let run = Dispatch {
-            device: d,
-            cb,
-            layout: ctx.pipelines.layout,
-            workgroup: ctx.pipelines.workgroup,
-            max_groups_x: ctx.limits.max_compute_work_group_count[0],
-        };
+        let run = self.dispatch(cb);
         let mut push = Push::new(&self.params, self.width, self.height, plan.mode);
         let buf = |b: Buf| self.bufs[b as usize].buffer;
         let bytes = 4 * self.npix() as u64;
@@ -1126,13 +1113,8 @@ impl Stream {
             if plan.classify {
                 if quads {
                     match plan.deferred {
-                        // The previous frame's weight update first; src is
-                        // its final p(b) (the learning set's src).
-                        Some(mode) => {
-                            let mut p = Push::new(&self.params, self.width, self.height, mode);
-                            p.flags |= FLAG_PENDING;
-                            run.run(ctx.pipelines.classify4, self.sets[learn_set], &p, 4);
-                        }
+                        // The previous frame's weight update first.
+                        Some(mode) => self.run_deferred(&run, mode, 0),
                         None => run.run(ctx.pipelines.classify4, self.sets[0], &push, 4),
                     }
                 } else {
@@ -1186,7 +1168,7 @@ impl Stream {
                     run.run_indirect(ctx.pipelines.replace4, set, &push, buf(Buf::ReplaceArgs));
                     if plan.learn_now {
                         barrier(command::COMPUTE_TO_COMPUTE);
-                        self.record_update_only(cb, plan.mode);
+                        self.run_deferred(&run, plan.mode, FLAG_UPDATE_ONLY);
                     }
                 } else {
                     run.run(ctx.pipelines.learn, self.sets[learn_set], &push, 1);
@@ -1226,7 +1208,7 @@ impl Stream {
             // SAFETY: `cb` is recording on this stream's device.
             unsafe {
                 sync2.barrier(d, cb, command::PREVIOUS_FRAME);
-                s.record_update_only(cb, mode);
+                s.run_deferred(&s.dispatch(cb), mode, FLAG_UPDATE_ONLY);
             }
         })?;
         self.submit_cmd()?;
@@ -1235,26 +1217,30 @@ impl Stream {
         Ok(())
     }
 
-    /// Records classify4 as the weight update of `mode`'s frame alone
-    /// (`FLAG_PENDING | FLAG_UPDATE_ONLY`), over the set whose src is the
-    /// final state.
+    /// Records classify4 applying the weight update of `mode`'s frame
+    /// (`FLAG_PENDING`, plus `flags`: `FLAG_UPDATE_ONLY` for the update
+    /// alone), over the set whose src is that frame's final p(b).
     ///
     /// # Safety
-    /// `cb` must be recording on this stream's device.
-    unsafe fn record_update_only(&self, cb: vk::CommandBuffer, mode: FrameLearning) {
+    /// `run.cb` must be recording on this stream's device.
+    unsafe fn run_deferred(&self, run: &Dispatch<'_>, mode: FrameLearning, flags: u32) {
+        let mut push = Push::new(&self.params, self.width, self.height, mode);
+        push.flags |= FLAG_PENDING | flags;
+        let set = self.sets[self.route().0];
+        // SAFETY: forwarded from the caller.
+        unsafe { run.run(self.ctx.pipelines.classify4, set, &push, 4) };
+    }
+
+    /// The dispatch recorder for `cb`.
+    fn dispatch(&self, cb: vk::CommandBuffer) -> Dispatch<'_> {
         let ctx = &self.ctx;
-        let run = Dispatch {
+        Dispatch {
             device: &ctx.device,
             cb,
             layout: ctx.pipelines.layout,
             workgroup: ctx.pipelines.workgroup,
             max_groups_x: ctx.limits.max_compute_work_group_count[0],
-        };
-        let mut push = Push::new(&self.params, self.width, self.height, mode);
-        push.flags |= FLAG_PENDING | FLAG_UPDATE_ONLY;
-        let set = self.sets[self.route().0];
-        // SAFETY: forwarded from the caller.
-        unsafe { run.run(ctx.pipelines.classify4, set, &push, 4) };
+        }
     }
 
     /// Runs `f` in a one-off submission ordered after all earlier work.
@@ -1438,6 +1424,14 @@ pub fn slots_in_use(model: &Model) -> Vec<u8> {
         *o = used.map_or(0, |i| i as u8 + 1);
     }
     out
+}
+
+/// A host-visible buffer of the stream without a mapping.
+fn unmapped() -> Error {
+    Error::Vulkan {
+        call: "vkMapMemory",
+        result: vk::Result::ERROR_MEMORY_MAP_FAILED,
+    }
 }
 
 /// Little-endian bytes as `u32` words.
