@@ -45,12 +45,20 @@ void main() {
         uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
         vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
         vec4 w = w0;
-        // Branch-free (selects, not ifs): on lavapipe an if costs mask
-        // bookkeeping on every value it assigns.
+        // The update in a loop of its own, stored before the classification:
+        // one loop for both ran 30 % slower on lavapipe (A/B at 640x480).
         [[unroll]] for (int c = 0; c < 4; ++c) {
             bool occ = (pq[c] & OCCUPIED) != 0u;
             float wc = updated_weight(w0[c], bt[c], i == winner[c]);
             w[c] = learns[c] && occ ? wc : w0[c];
+        }
+        if (pending) {
+            weights4[model_index4(i, q)] = w;
+        }
+        // Branch-free (selects, not ifs): on lavapipe an if costs mask
+        // bookkeeping on every value it assigns.
+        [[unroll]] for (int c = 0; c < 4; ++c) {
+            bool occ = (pq[c] & OCCUPIED) != 0u;
             ivec3 d = v[c] - unpack_rgb(pq[c]);
             uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z);
             float a = occ ? exp(-float(d2) * pc.inv_two_sigma2) : 0.0;
@@ -59,9 +67,6 @@ void main() {
             bool better = occ && d2 < best_d2[c];
             best_d2[c] = better ? d2 : best_d2[c];
             best[c] = better ? i : best[c];
-        }
-        if (pending) {
-            weights4[model_index4(i, q)] = w;
         }
     }
     if ((pc.flags & FLAG_UPDATE_ONLY) != 0u) {
