@@ -149,11 +149,29 @@ uint load_aux(uint p) { return (load_aux4(p >> 2) >> (8u * (p & 3u))) & 0xFFu; }
 // p(obstacle) written for a known (masked) pixel.
 const float KNOWN = -1.0;
 
-// Linear pixel index of this invocation; dispatches are 2D only to stay
-// under maxComputeWorkGroupCount[0].
+// The order of a dispatch's workgroups over the frame. llvmpipe (Mesa
+// 22.3) hands each of its threads one equal, contiguous run of a
+// dispatch's workgroups, so where the cost varies by region (the slots in
+// use, replacements) one thread finishes early and waits. Runs of
+// WG_CHUNK workgroups are dealt over WG_STRIPES bands of the frame
+// instead (a transpose), so that any contiguous run of them covers every
+// band evenly. A bijection on the workgroups; the last ones, past a whole
+// number of chunks per band, keep their place.
+const uint WG_CHUNK = 8u;
+const uint WG_STRIPES = 16u;
+uint workgroup_index() {
+    uint n = gl_NumWorkGroups.x * gl_NumWorkGroups.y;
+    uint g = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
+    uint m = (n / WG_CHUNK) - (n / WG_CHUNK) % WG_STRIPES;
+    uint ch = g / WG_CHUNK;
+    ch = ch < m ? (ch % WG_STRIPES) * (m / WG_STRIPES) + ch / WG_STRIPES : ch;
+    return ch * WG_CHUNK + g % WG_CHUNK;
+}
+// Linear pixel index of this invocation (of its quad, word or tile in the
+// shaders that take several pixels); dispatches are 2D only to stay under
+// maxComputeWorkGroupCount[0].
 uint pixel_index() {
-    return (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * gl_WorkGroupSize.x
-        + gl_LocalInvocationID.x;
+    return workgroup_index() * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
 }
 
 // The model's layout: prototype-major within blocks of 32 pixels, so
