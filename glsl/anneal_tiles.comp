@@ -1,6 +1,6 @@
 #version 460
 // Stage 3 for CPU devices (lavapipe): up to STEPS annealing steps per
-// dispatch, each invocation alone on a tile of TILE_W x TILE_H pixels,
+// dispatch, each invocation alone on a tile of TILE_W x pc.tile_rows pixels,
 // streamed row by row. Twin: src/reference/anneal.rs.
 //
 // The invocation walks down the tile's block (the tile and a STEPS-pixel
@@ -37,22 +37,24 @@ layout(constant_id = 1) const bool WIDE = false;
 
 #define STEPS 4
 #define TILE_W 16
-#define TILE_H 64  // TILE_H + 2 STEPS rows: a multiple of the 4-row unroll
 const int BW = TILE_W + 2 * STEPS; // block width (at most 32: one word of flags)
-const int ROWS = TILE_H + 2 * STEPS;
-#if STEPS != 4 || (TILE_W % 4) != 0 || ((TILE_H + 2 * STEPS) % 4) != 0
-#error "the slot arithmetic below assumes 4 steps, 4-column groups and 4 | rows"
+#if STEPS != 4 || (TILE_W % 4) != 0
+#error "the slot arithmetic below assumes 4 steps and 4-column groups"
 #endif
 
 void main() {
     uint g = pixel_index();
     uint tiles_x = (pc.width + uint(TILE_W) - 1u) / uint(TILE_W);
-    uint tiles_y = (pc.height + uint(TILE_H) - 1u) / uint(TILE_H);
+    // The tile height, a multiple of 4 (the row loop's unroll), is chosen
+    // per frame size on the host (src/vk/pipeline.rs `tile_rows`).
+    int tile_h = int(pc.tile_rows);
+    int rows = tile_h + 2 * STEPS;
+    uint tiles_y = (pc.height + pc.tile_rows - 1u) / pc.tile_rows;
     if (g >= tiles_x * tiles_y) {
         return;
     }
     int x0 = int(g % tiles_x) * TILE_W - STEPS;
-    int y0 = int(g / tiles_x) * TILE_H - STEPS;
+    int y0 = int(g / tiles_x) * tile_h - STEPS;
     int w = int(pc.width);
     int h = int(pc.height);
     int words = int((pc.npix + 31u) >> 5);
@@ -216,7 +218,7 @@ void main() {
                 float s = L[3][M][c];                                          \
                 o[c] = clamp(s + temp[3] * (star - s), 0.0, 1.0);              \
             }                                                                  \
-            /* Row r - 4 is a tile row for r in [2 STEPS, ROWS). */           \
+            /* Row r - 4 is a tile row for r in [2 STEPS, rows). */           \
             int yo = y - STEPS;                                                \
             if (r >= 2 * STEPS && yo >= 0 && yo < h) {                         \
                 uint ins = cols_in;                                            \
@@ -254,7 +256,7 @@ void main() {
         }                                                                      \
     }
 
-    for (int R0 = 0; R0 < ROWS; R0 += 4) {
+    for (int R0 = 0; R0 < rows; R0 += 4) {
         ROW(0, 0)
         ROW(1, 1)
         ROW(2, 2)

@@ -29,6 +29,7 @@ layout(push_constant, std430) uniform Push {
     uint steps;           // annealing steps of this dispatch
     float calibration_a;  // output map sigmoid(a logit(p) + b), FLAG_CALIBRATE
     float calibration_b;
+    uint tile_rows;       // tile height of anneal_tiles.comp
 } pc;
 
 const uint FLAG_CONDITIONAL = 1u;

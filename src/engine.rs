@@ -72,7 +72,8 @@ pub enum AnnealChoice {
     /// Per-invocation tiles on CPU devices, shared-memory rows on GPUs.
     #[default]
     Auto,
-    /// glsl/anneal_tiles.comp: each invocation alone on a 16 × 64 tile.
+    /// glsl/anneal_tiles.comp: each invocation alone on a tile 16 pixels
+    /// wide, as tall as the frame size makes best (`vk::pipeline::tile_rows`).
     Tiles,
     /// glsl/anneal.comp (or anneal_portable.comp without subgroups):
     /// workgroup rows exchanging neighbors through shuffles and shared memory.
@@ -108,6 +109,11 @@ pub(crate) struct Context {
     /// write frames into and read outputs from their device buffers
     /// directly, without copies (src/stream.rs `Stream::direct`).
     pub host_memory: bool,
+    /// The CPU threads a CPU device runs a dispatch on, taken as the host's
+    /// available parallelism (llvmpipe starts one thread per CPU); 0 for a
+    /// GPU. Only the tiles kernel's tile height depends on it
+    /// (`vk::pipeline::tile_rows`), never a result.
+    pub cpu_threads: u32,
     /// False for a caller's device: riskseg destroys only what it made.
     pub owns_device: bool,
     /// Signaled by [`Engine::process_batch`]'s submission; made once.
@@ -320,6 +326,11 @@ impl Engine {
             };
         let bits = caps.timestamp_bits;
         let host_memory = caps.props.device_type == vk::PhysicalDeviceType::CPU;
+        let cpu_threads = if host_memory {
+            std::thread::available_parallelism().map_or(1, |n| n.get().min(1024) as u32)
+        } else {
+            0
+        };
         let ctx = Context {
             device,
             queue: Mutex::new(queue),
@@ -337,6 +348,7 @@ impl Engine {
             },
             use_subgroup,
             host_memory,
+            cpu_threads,
             owns_device,
             batch_fence: Mutex::new(batch_fence),
             instance,

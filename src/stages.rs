@@ -50,6 +50,8 @@ pub struct Push {
     /// Output calibration slope and offset (FLAG_CALIBRATE).
     pub calibration_a: f32,
     pub calibration_b: f32,
+    /// Tile height of the tiles annealing kernel (`vk::pipeline::tile_rows`).
+    pub tile_rows: u32,
 }
 
 const FLAG_CONDITIONAL: u32 = 1;
@@ -99,6 +101,7 @@ impl Push {
             steps: 0,
             calibration_a: params.calibration_a,
             calibration_b: params.calibration_b,
+            tile_rows: 0,
         }
     }
 

@@ -18,6 +18,7 @@ use crate::reference::Model;
 use crate::stages::{Dispatch, Push, Stage, FLAG_PENDING, FLAG_UPDATE_ONLY};
 use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
+use crate::vk::pipeline::tile_rows;
 use crate::vk::pipeline::{BINDINGS, TEXEL_BINDINGS};
 
 /// The device buffers of a stream (the bindings of glsl/common.glsl).
@@ -244,6 +245,9 @@ pub struct Stream {
     deferred: Option<FrameLearning>,
     /// `deferred` before the last prepared frame ([`Stream::unprepare`]).
     deferred_before: Option<FrameLearning>,
+    /// The tiles annealing kernel's tile height for this frame size
+    /// (`vk::pipeline::tile_rows`).
+    tile_rows: u32,
 }
 
 const U1: vk::Format = vk::Format::R32_UINT;
@@ -353,9 +357,16 @@ impl Stream {
             return Err(bad("more pixels than one dispatch can cover".into()));
         }
         let limits = &ctx.limits.max_compute_work_group_count;
+        let tile_rows = tile_rows(
+            width,
+            height,
+            ctx.pipelines.anneal_workgroup,
+            ctx.cpu_threads,
+        );
         let groups = ctx.pipelines.anneal_kernel.groups(
             width,
             height,
+            tile_rows,
             ctx.pipelines.anneal_workgroup,
             limits[0],
         );
@@ -389,6 +400,7 @@ impl Stream {
             direct: ctx.host_memory,
             deferred: None,
             deferred_before: None,
+            tile_rows,
         };
         // On failure `s` drops and frees whatever was created.
         s.create_resources(npix, k)?;
@@ -1133,9 +1145,11 @@ impl Stream {
                 } else {
                     ctx.pipelines.anneal
                 };
+                push.tile_rows = self.tile_rows;
                 let groups = kernel.groups(
                     self.width,
                     self.height,
+                    self.tile_rows,
                     ctx.pipelines.anneal_workgroup,
                     run.max_groups_x,
                 );

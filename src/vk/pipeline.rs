@@ -16,19 +16,51 @@ pub const BINDINGS: u32 = 12;
 /// a storage-buffer load (docs/performance.md).
 pub const TEXEL_BINDINGS: u32 = 14;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
-pub const PUSH_SIZE: u32 = 88;
+pub const PUSH_SIZE: u32 = 92;
+const _: () = assert!(std::mem::size_of::<crate::stages::Push>() == PUSH_SIZE as usize);
 
-/// Steps and tile shape of glsl/anneal_tiles.comp (`STEPS`, `TILE_W`,
-/// `TILE_H`).
+/// Steps and tile width of glsl/anneal_tiles.comp (`STEPS`, `TILE_W`);
+/// the tile height is chosen per frame size ([`tile_rows`]).
 pub const TILE_STEPS: u32 = 4;
 pub const TILE_W: u32 = 16;
-pub const TILE_H: u32 = 64;
+
+/// The tile height of glsl/anneal_tiles.comp for a `width` × `height`
+/// frame, in workgroups of `workgroup` tiles, on a device that runs a
+/// dispatch on `threads` CPU threads (0 for a GPU).
+///
+/// A tile walks its height plus `2·TILE_STEPS` apron rows, so taller tiles
+/// waste less; but llvmpipe hands each of its threads one equal run of a
+/// dispatch's workgroups, so a thread takes `ceil(groups / threads)` of
+/// them, one after the other, and too few workgroups leave threads idle.
+/// The height (a multiple of 4, the kernel's row unroll) minimizes that
+/// per-thread walk, then the total: at 320×240 on 2 threads 60 rows
+/// (4 tile rows, 5 workgroups a thread, 340 rows walked against 360 for
+/// 64-row tiles). A GPU (threads 0) is taken as 256 threads, which keeps
+/// many short tiles; its default is the rows kernel anyway.
+pub fn tile_rows(width: u32, height: u32, workgroup: u32, threads: u32) -> u32 {
+    let threads = if threads == 0 { 256 } else { threads };
+    let tiles_x = width.div_ceil(TILE_W);
+    let walk = |n: u32| {
+        let rows = height.div_ceil(n).next_multiple_of(4);
+        let groups = (tiles_x * height.div_ceil(rows)).div_ceil(workgroup.max(1));
+        let apron = rows + 2 * TILE_STEPS;
+        (
+            u64::from(groups.div_ceil(threads)) * u64::from(apron),
+            u64::from(groups) * u64::from(apron),
+            rows,
+        )
+    };
+    (1..=height.div_ceil(4))
+        .map(walk)
+        .min()
+        .map_or(4, |(_, _, rows)| rows)
+}
 
 /// Which annealing kernel a device runs, and its block shape.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum AnnealKernel {
     /// glsl/anneal_tiles.comp: each invocation steps its own TILE_W ×
-    /// TILE_H tile, streamed row by row through a few rows of registers,
+    /// [`tile_rows`] tile, streamed row by row through a few rows of registers,
     /// no shared memory (CPU devices, where the SIMD lanes are
     /// invocations).
     Tiles,
@@ -53,12 +85,21 @@ impl AnnealKernel {
         k_max.div_ceil(self.steps())
     }
 
-    /// Workgroups covering a `width` × `height` image; `workgroup` is the
-    /// kernel's (`Pipelines::anneal_workgroup`), `max_groups_x` the device's.
-    pub fn groups(&self, width: u32, height: u32, workgroup: u32, max_groups_x: u32) -> [u32; 3] {
+    /// Workgroups covering a `width` × `height` image; `tile_rows` is the
+    /// tiles kernel's tile height ([`tile_rows`]), `workgroup` the kernel's
+    /// workgroup size (`Pipelines::anneal_workgroup`), `max_groups_x` the
+    /// device's.
+    pub fn groups(
+        &self,
+        width: u32,
+        height: u32,
+        tile_rows: u32,
+        workgroup: u32,
+        max_groups_x: u32,
+    ) -> [u32; 3] {
         match *self {
             AnnealKernel::Tiles => {
-                let tiles = width.div_ceil(TILE_W) * height.div_ceil(TILE_H);
+                let tiles = width.div_ceil(TILE_W) * height.div_ceil(tile_rows.max(4));
                 dispatch_size(tiles, workgroup, max_groups_x)
             }
             AnnealKernel::Rows {
