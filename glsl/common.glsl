@@ -153,20 +153,20 @@ const float KNOWN = -1.0;
 // The order of a dispatch's workgroups over the frame. llvmpipe (Mesa
 // 22.3) hands each of its threads one equal, contiguous run of a
 // dispatch's workgroups, so where the cost varies by region (the slots in
-// use, replacements) one thread finishes early and waits. Runs of
-// WG_CHUNK workgroups are dealt over WG_STRIPES bands of the frame
-// instead (a transpose), so that any contiguous run of them covers every
-// band evenly. A bijection on the workgroups; the last ones, past a whole
-// number of chunks per band, keep their place.
-const uint WG_CHUNK = 8u;
-const uint WG_STRIPES = 16u;
+// use, replacements) one thread finishes early and waits. The n
+// workgroups are dealt over WG_BANDS bands of the frame instead, like
+// reading a matrix of WG_BANDS rows by columns: workgroup g goes to place
+// i of band j (i = g / WG_BANDS, j = g % WG_BANDS), the first n % WG_BANDS
+// bands one workgroup longer than the others. Any contiguous run of g
+// then covers every band about evenly. A bijection on [0, n); the
+// identity for n <= WG_BANDS.
+const uint WG_BANDS = 16u;
 uint workgroup_index() {
     uint n = gl_NumWorkGroups.x * gl_NumWorkGroups.y;
     uint g = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
-    uint m = (n / WG_CHUNK) - (n / WG_CHUNK) % WG_STRIPES;
-    uint ch = g / WG_CHUNK;
-    ch = ch < m ? (ch % WG_STRIPES) * (m / WG_STRIPES) + ch / WG_STRIPES : ch;
-    return ch * WG_CHUNK + g % WG_CHUNK;
+    uint q = n / WG_BANDS;
+    uint j = g % WG_BANDS;
+    return j * q + min(j, n % WG_BANDS) + g / WG_BANDS;
 }
 // Linear pixel index of this invocation (of its quad, word or tile in the
 // shaders that take several pixels); dispatches are 2D only to stay under

@@ -19,11 +19,9 @@ use riskseg::stream::{slots_in_use, words};
 use riskseg::{AnnealChoice, AnnealKernel, Buf, Criterion, EngineConfig, Learning, Params, Stage};
 
 // (12, 5): width a multiple of 4 (the quad and WIDE paths) with a partial last
-// word of edge bits. (1040, 1000): enough workgroups in every stage's
-// dispatch (130 of the tiles kernel's, 508 of edges4's) that the workgroup
-// order of glsl/common.glsl `workgroup_index` deals chunks over bands, with
-// workgroups left over past the whole chunks (320x240 does it for the quad
-// shaders only).
+// word of edge bits. (1040, 1000): more workgroups than the 16 bands of
+// glsl/common.glsl `workgroup_index` in every stage's dispatch, not a
+// multiple of 16 (508 of edges4's, 4063 of classify4's).
 const SIZES: [(u32, u32); 7] = [
     (1, 1),
     (17, 5),
@@ -243,11 +241,8 @@ fn check_anneal(anneal: AnnealChoice, disable_subgroups: bool, name: &str) {
                 .subgroup_ops
                 .contains(&"shuffle_relative")
     );
-    // Also a size one pixel past the rows kernel's 56-column, 16-row block,
-    // and for the tiles kernel one with 260 workgroups (32 chunks of 8, so
-    // that `workgroup_index` moves them, two left over).
-    let large = (anneal == AnnealChoice::Tiles).then_some((2080, 1000));
-    for (w, h) in SIZES.into_iter().chain([(57, 17)]).chain(large) {
+    // Also a size one pixel past the rows kernel's 56-column, 16-row block.
+    for (w, h) in SIZES.into_iter().chain([(57, 17)]) {
         for k_max in [1, 2, 7, 20] {
             let params = Params {
                 k_max,
