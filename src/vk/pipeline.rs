@@ -324,3 +324,34 @@ impl Pipelines {
         self.set_layout = vk::DescriptorSetLayout::null();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tile_rows_cover_the_frame_in_multiples_of_four() {
+        for (w, h) in [
+            (1, 1),
+            (17, 5),
+            (320, 240),
+            (640, 480),
+            (1280, 720),
+            (1920, 1080),
+        ] {
+            for threads in [0, 1, 2, 16] {
+                let rows = tile_rows(w, h, 8, threads);
+                assert!(
+                    rows >= 4 && rows % 4 == 0,
+                    "{w}x{h}, {threads} threads: {rows}"
+                );
+                // No tile row past the frame.
+                assert!(rows < h + 4, "{w}x{h}, {threads} threads: {rows}");
+            }
+        }
+        // The documented choices (docs/algorithm.md §1).
+        assert_eq!(tile_rows(320, 240, 8, 2), 60);
+        assert_eq!(tile_rows(1920, 1080, 8, 2), 540);
+        assert_eq!(tile_rows(1920, 1080, 8, 0), 64);
+    }
+}
