@@ -151,7 +151,8 @@ typedef enum riskseg_status {
      */
     RISKSEG_STATUS_INVALID_ARGUMENT = 8,
     /**
-     * The stream already has a frame in flight: wait for it first.
+     * Frames in flight prevent it: a submit while two are in flight, or
+     * anything but submit, poll and wait while one is. Wait first.
      */
     RISKSEG_STATUS_BUSY = 9,
     /**
@@ -712,7 +713,7 @@ enum riskseg_status riskseg_stream_create(const struct riskseg_engine *engine,
                                           struct riskseg_stream **stream);
 
 /**
- * Destroys a stream, first waiting for a frame in flight. NULL is a
+ * Destroys a stream, first waiting for its frames in flight. NULL is a
  * no-op. Work recorded with `riskseg_stream_record` must have completed.
  *
  * No other call may use this stream during or after this call.
@@ -753,9 +754,12 @@ enum riskseg_status riskseg_stream_process(const struct riskseg_stream *stream,
 /**
  * Starts one frame without waiting for it (the layout is as in
  * `riskseg_stream_process`). The frame is copied before this returns, so
- * `pixels` may be reused at once. One frame may be in flight per stream
- * (else `RISKSEG_STATUS_BUSY`); collect it with `riskseg_stream_wait`. To
- * keep several frames in flight, use several streams.
+ * `pixels` may be reused at once. Two frames may be in flight per stream
+ * (a third submit gives `RISKSEG_STATUS_BUSY`), so that the next frame is
+ * converted and queued while the device runs this one; collect them, in
+ * order, with `riskseg_stream_wait`. `riskseg_stream_process`,
+ * `riskseg_stream_record` and model loads and saves are `BUSY` while any
+ * frame is in flight.
  *
  * Thread-safety as `riskseg_stream_process`.
  *
@@ -768,8 +772,8 @@ enum riskseg_status riskseg_stream_submit(const struct riskseg_stream *stream,
                                           riskseg_pixel_format format);
 
 /**
- * Sets `*done` to true when the frame in flight has finished (or none is
- * in flight), false while it runs. Never blocks.
+ * Sets `*done` to true when the oldest frame in flight has finished (or
+ * none is in flight), false while it runs. Never blocks.
  *
  * Thread-safety as `riskseg_stream_process`.
  *
@@ -780,9 +784,9 @@ enum riskseg_status riskseg_stream_poll(const struct riskseg_stream *stream,
                                         bool *done);
 
 /**
- * Waits for the frame started by `riskseg_stream_submit` and writes its
- * p(obstacle) and timings as `riskseg_stream_process` does;
- * `RISKSEG_STATUS_NOTHING_IN_FLIGHT` when no frame was submitted. A call
+ * Waits for the oldest frame started by `riskseg_stream_submit` and writes
+ * its p(obstacle) and timings as `riskseg_stream_process` does;
+ * `RISKSEG_STATUS_NOTHING_IN_FLIGHT` when no frame is in flight. A call
  * refused for its arguments leaves the frame in flight.
  *
  * Thread-safety as `riskseg_stream_process`.

@@ -405,13 +405,17 @@ impl Engine {
     /// queue submission (one command buffer per stream), waits, and writes
     /// each output. The results are bit-identical to processing each stream
     /// alone. On an error before submission nothing was submitted; a stream
-    /// whose frame failed validation keeps its state.
+    /// whose frame failed validation keeps its state. A stream with a
+    /// submitted frame in flight gives `Error::InFlight`.
     pub fn process_batch(&self, items: &mut [BatchItem<'_, '_>]) -> Result<Vec<FrameOutput>> {
         for it in items.iter() {
             if !Arc::ptr_eq(&it.stream.ctx_ref(), &self.ctx) {
                 return Err(Error::ForeignStream);
             }
             it.stream.check_output(it.out)?;
+            if it.stream.frames_in_flight() > 0 {
+                return Err(Error::InFlight);
+            }
         }
         // Validate and record every stream before submitting any.
         for i in 0..items.len() {

@@ -42,8 +42,10 @@ pub enum Error {
         /// The length given.
         got: usize,
     },
-    /// A frame is already in flight on this stream (wait for it first).
-    #[error("a frame is already in flight on this stream; wait for it first")]
+    /// Frames in flight on this stream prevent the call: a submit while
+    /// [`crate::FRAMES_IN_FLIGHT`] are, anything else (process, model
+    /// access, stage runs, recording, batches) while any is. Wait first.
+    #[error("frames in flight on this stream prevent this; wait for them first")]
     InFlight,
     /// A batch named a stream of another engine.
     #[error("the stream belongs to another engine")]

@@ -34,6 +34,8 @@ pub use engine::{AnnealChoice, BatchItem, Engine, EngineConfig, ExternalDevice};
 pub use error::{Error, Result};
 pub use params::{Criterion, Learning, NewWeight, Params, MAX_K, PARAM_NAMES};
 pub use stages::Stage;
-pub use stream::{Buf, FrameInput, FrameOutput, PixelFormat, Stream, Timings, KNOWN};
+pub use stream::{
+    Buf, FrameInput, FrameOutput, PixelFormat, Stream, Timings, FRAMES_IN_FLIGHT, KNOWN,
+};
 pub use vk::device::{DeviceInfo, DeviceSelector};
 pub use vk::pipeline::AnnealKernel;

@@ -115,6 +115,8 @@ struct Io {
 /// What one recorded submission does.
 #[derive(Clone, Copy, Debug)]
 struct Plan {
+    /// The slot whose descriptor sets and timestamps it uses.
+    slot: usize,
     io: Io,
     edges: bool,
     classify: bool,
@@ -208,27 +210,18 @@ pub struct Stream {
     height: u32,
     params: Params,
     bufs: Vec<Buffer>,
-    upload: Buffer,
-    readback: Buffer,
     /// Read-only texel views of the buffers, in `TEXEL_VIEWS` order.
     views: [vk::BufferView; TEXEL_VIEWS.len()],
     desc_pool: vk::DescriptorPool,
-    /// 0: src = stat, dst = A; 1: A -> B; 2: B -> A (the annealing
-    /// ping-pong); 3: src = the final state, dst = the readback buffer.
-    sets: [vk::DescriptorSet; 4],
-    cmd_pool: vk::CommandPool,
-    cmd: vk::CommandBuffer,
-    fence: vk::Fence,
-    queries: Option<vk::QueryPool>,
+    /// The frames in flight, used in turn: submitted frames are
+    /// `slots[head]`, `slots[head + 1]`, … (`count` of them, mod
+    /// `FRAMES_IN_FLIGHT`), the next one goes to [`Stream::next_slot`].
+    slots: Vec<Slot>,
+    head: usize,
+    count: usize,
     frame_index: u64,
-    /// A submitted frame whose fence has not been waited for.
-    in_flight: bool,
-    /// (sequence number, capture timestamp) of the last prepared frame.
-    pending: (u64, u64),
     /// Whether frames record GPU timestamps ([`Stream::set_timings`]).
     timings: bool,
-    /// Whether the last prepared frame recorded them.
-    pending_stamped: bool,
     /// On a CPU device (lavapipe, `Context::host_memory`) the frame and
     /// mask buffers are host-visible and the host writes them directly,
     /// and learning writes the output into the mapped readback buffer: no
@@ -249,6 +242,66 @@ pub struct Stream {
     /// (`vk::pipeline::tile_rows`).
     tile_rows: u32,
 }
+
+/// Frames a stream may have in flight ([`Stream::submit`]): the host
+/// converts and writes frame t + 1 and reads frame t − 1 while the device
+/// runs frame t, and the queue goes from one frame to the next without
+/// waiting for the host. On lavapipe that hides the host's part of a frame
+/// and the wake-ups between the fence, the host and the queue
+/// (docs/performance.md).
+pub const FRAMES_IN_FLIGHT: usize = 2;
+
+/// What one frame in flight needs of its own: the host's input and output
+/// buffers, the descriptor sets that name them, its command buffer, fence
+/// and timestamps, and what to report with it.
+struct Slot {
+    /// Frame then mask bits, copied to the device (GPUs; empty on CPU
+    /// devices).
+    upload: Buffer,
+    /// p(obstacle), read by the host.
+    readback: Buffer,
+    /// Direct frames (CPU devices), the slots after the first: their own
+    /// host-written frame and mask buffers (the first slot's are
+    /// `Buf::Frame` and `Buf::Mask`) and texel views of them, in
+    /// `SLOT_VIEWS` order. Empty or null otherwise.
+    frame: Buffer,
+    mask: Buffer,
+    views: [vk::BufferView; SLOT_VIEWS.len()],
+    /// 0: src = stat, dst = A; 1: A -> B; 2: B -> A (the annealing
+    /// ping-pong); 3: src = the final state, dst = this slot's readback
+    /// buffer.
+    sets: [vk::DescriptorSet; 4],
+    cmd_pool: vk::CommandPool,
+    cmd: vk::CommandBuffer,
+    fence: vk::Fence,
+    queries: Option<vk::QueryPool>,
+    /// (sequence number, capture timestamp) of the frame prepared here.
+    pending: (u64, u64),
+    /// Whether that frame recorded timestamps.
+    stamped: bool,
+}
+
+impl Slot {
+    fn empty() -> Self {
+        Slot {
+            upload: Buffer::empty(),
+            readback: Buffer::empty(),
+            frame: Buffer::empty(),
+            mask: Buffer::empty(),
+            views: [vk::BufferView::null(); SLOT_VIEWS.len()],
+            sets: [vk::DescriptorSet::null(); 4],
+            cmd_pool: vk::CommandPool::null(),
+            cmd: vk::CommandBuffer::null(),
+            fence: vk::Fence::null(),
+            queries: None,
+            pending: (0, 0),
+            stamped: false,
+        }
+    }
+}
+
+/// The views a direct-frames slot makes of its own frame and mask buffers.
+const SLOT_VIEWS: [(Buf, vk::Format); 3] = [(Buf::Frame, U1), (Buf::Mask, U1), (Buf::Frame, U4)];
 
 const U1: vk::Format = vk::Format::R32_UINT;
 const F1: vk::Format = vk::Format::R32_SFLOAT;
@@ -383,20 +436,13 @@ impl Stream {
             height,
             params,
             bufs: Vec::new(),
-            upload: Buffer::empty(),
-            readback: Buffer::empty(),
             views: [vk::BufferView::null(); TEXEL_VIEWS.len()],
             desc_pool: vk::DescriptorPool::null(),
-            sets: [vk::DescriptorSet::null(); 4],
-            cmd_pool: vk::CommandPool::null(),
-            cmd: vk::CommandBuffer::null(),
-            fence: vk::Fence::null(),
-            queries: None,
+            slots: Vec::new(),
+            head: 0,
+            count: 0,
             frame_index: 0,
-            in_flight: false,
-            pending: (0, 0),
             timings: true,
-            pending_stamped: false,
             direct: ctx.host_memory,
             deferred: None,
             deferred_before: None,
@@ -420,6 +466,9 @@ impl Stream {
             | vk::BufferUsageFlags::STORAGE_TEXEL_BUFFER
             | vk::BufferUsageFlags::TRANSFER_DST
             | vk::BufferUsageFlags::TRANSFER_SRC;
+        // Each slot is pushed before its parts are made, so that on failure
+        // `Drop` frees whatever was created.
+        self.slots = (0..FRAMES_IN_FLIGHT).map(|_| Slot::empty()).collect();
         {
             let mut alloc = ctx.allocator();
             for b in ALL_BUFS {
@@ -450,73 +499,146 @@ impl Stream {
                 let buf = Buffer::new(d, &mut alloc, name, buf_bytes(b, npix, k), usage, location)?;
                 self.bufs.push(buf);
             }
-            if !self.direct {
-                self.upload = Buffer::new(
+            for i in 0..FRAMES_IN_FLIGHT {
+                let slot = &mut self.slots[i];
+                if !self.direct {
+                    slot.upload = Buffer::new(
+                        d,
+                        &mut alloc,
+                        "frame upload",
+                        4 * npix + buf_bytes(Buf::Mask, npix, k),
+                        vk::BufferUsageFlags::TRANSFER_SRC,
+                        MemoryLocation::CpuToGpu,
+                    )?;
+                } else if i > 0 {
+                    let loc = MemoryLocation::CpuToGpu;
+                    let bytes = |b| buf_bytes(b, npix, k);
+                    slot.frame =
+                        Buffer::new(d, &mut alloc, "frame", bytes(Buf::Frame), storage, loc)?;
+                    slot.mask =
+                        Buffer::new(d, &mut alloc, "known mask", bytes(Buf::Mask), storage, loc)?;
+                }
+                // Whole quads: the quad shaders store the output four at a time.
+                slot.readback = Buffer::new(
                     d,
                     &mut alloc,
-                    "frame upload",
-                    4 * npix + buf_bytes(Buf::Mask, npix, k),
-                    vk::BufferUsageFlags::TRANSFER_SRC,
-                    MemoryLocation::CpuToGpu,
+                    "p(obstacle) readback",
+                    4 * npix.next_multiple_of(4),
+                    vk::BufferUsageFlags::TRANSFER_DST | vk::BufferUsageFlags::STORAGE_BUFFER,
+                    MemoryLocation::GpuToCpu,
                 )?;
             }
-            // Whole quads: the quad shaders store the output four at a time.
-            self.readback = Buffer::new(
-                d,
-                &mut alloc,
-                "p(obstacle) readback",
-                4 * npix.next_multiple_of(4),
-                vk::BufferUsageFlags::TRANSFER_DST | vk::BufferUsageFlags::STORAGE_BUFFER,
-                MemoryLocation::GpuToCpu,
-            )?;
         }
 
-        for (i, (b, format)) in TEXEL_VIEWS.into_iter().enumerate() {
+        let make_view = |buffer: vk::Buffer, format: vk::Format| {
             let info = vk::BufferViewCreateInfo::default()
-                .buffer(self.bufs[b as usize].buffer)
+                .buffer(buffer)
                 .format(format)
                 .range(vk::WHOLE_SIZE);
             // SAFETY: valid device and buffer (created with texel usage).
-            self.views[i] =
-                unsafe { d.create_buffer_view(&info, None) }.vk("vkCreateBufferView")?;
-        }
-        let view = |b: Buf, f: vk::Format| {
-            let i = TEXEL_VIEWS.iter().position(|&v| v == (b, f));
-            i.map_or(vk::BufferView::null(), |i| self.views[i])
+            unsafe { d.create_buffer_view(&info, None) }.vk("vkCreateBufferView")
         };
+        for (i, (b, format)) in TEXEL_VIEWS.into_iter().enumerate() {
+            self.views[i] = make_view(self.bufs[b as usize].buffer, format)?;
+        }
+        for slot in self.slots.iter_mut().skip(1) {
+            if slot.frame.buffer != vk::Buffer::null() {
+                for (i, (b, format)) in SLOT_VIEWS.into_iter().enumerate() {
+                    let own = if b == Buf::Frame {
+                        &slot.frame
+                    } else {
+                        &slot.mask
+                    };
+                    slot.views[i] = make_view(own.buffer, format)?;
+                }
+            }
+        }
 
+        let sets_n = 4 * FRAMES_IN_FLIGHT as u32;
         let sizes = [
             vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_BUFFER)
-                .descriptor_count(4 * BINDINGS),
+                .descriptor_count(sets_n * BINDINGS),
             vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_TEXEL_BUFFER)
-                .descriptor_count(4 * TEXEL_BINDINGS),
+                .descriptor_count(sets_n * TEXEL_BINDINGS),
         ];
         let info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(4)
+            .max_sets(sets_n)
             .pool_sizes(&sizes);
         // SAFETY: valid device.
         self.desc_pool =
             unsafe { d.create_descriptor_pool(&info, None) }.vk("vkCreateDescriptorPool")?;
-        let layouts = [ctx.pipelines.set_layout; 4];
-        let info = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(self.desc_pool)
-            .set_layouts(&layouts);
-        // SAFETY: pool sized for these sets.
-        let sets = unsafe { d.allocate_descriptor_sets(&info) }.vk("vkAllocateDescriptorSets")?;
-        self.sets.copy_from_slice(&sets);
-        // Set 0: src = stat, dst = A; set 1: A -> B; set 2: B -> A; set 3:
-        // the final state -> the readback buffer.
-        let buffer = |b: Buf| self.bufs[b as usize].buffer;
+        for i in 0..FRAMES_IN_FLIGHT {
+            let layouts = [ctx.pipelines.set_layout; 4];
+            let info = vk::DescriptorSetAllocateInfo::default()
+                .descriptor_pool(self.desc_pool)
+                .set_layouts(&layouts);
+            // SAFETY: pool sized for these sets.
+            let sets =
+                unsafe { d.allocate_descriptor_sets(&info) }.vk("vkAllocateDescriptorSets")?;
+            self.slots[i].sets.copy_from_slice(&sets);
+            self.write_sets(i);
+        }
+
+        for slot in &mut self.slots {
+            let info = vk::CommandPoolCreateInfo::default()
+                .queue_family_index(ctx.queue_family)
+                .flags(vk::CommandPoolCreateFlags::TRANSIENT);
+            // SAFETY: valid device.
+            slot.cmd_pool =
+                unsafe { d.create_command_pool(&info, None) }.vk("vkCreateCommandPool")?;
+            let info = vk::CommandBufferAllocateInfo::default()
+                .command_pool(slot.cmd_pool)
+                .level(vk::CommandBufferLevel::PRIMARY)
+                .command_buffer_count(1);
+            // SAFETY: valid pool.
+            slot.cmd =
+                unsafe { d.allocate_command_buffers(&info) }.vk("vkAllocateCommandBuffers")?[0];
+            // SAFETY: valid device.
+            slot.fence = unsafe { d.create_fence(&vk::FenceCreateInfo::default(), None) }
+                .vk("vkCreateFence")?;
+            if ctx.timestamps {
+                let info = vk::QueryPoolCreateInfo::default()
+                    .query_type(vk::QueryType::TIMESTAMP)
+                    .query_count(N_TIMESTAMPS);
+                // SAFETY: valid device.
+                slot.queries =
+                    Some(unsafe { d.create_query_pool(&info, None) }.vk("vkCreateQueryPool")?);
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes slot `i`'s four descriptor sets. Set 0: src = stat, dst = A;
+    /// set 1: A -> B; set 2: B -> A; set 3: the final state -> the slot's
+    /// readback buffer. A direct-frames slot after the first names its own
+    /// frame and mask buffers.
+    fn write_sets(&self, i: usize) {
+        let d = &self.ctx.device;
+        let slot = &self.slots[i];
+        let own = slot.frame.buffer != vk::Buffer::null();
+        let buffer = |b: Buf| match b {
+            Buf::Frame if own => slot.frame.buffer,
+            Buf::Mask if own => slot.mask.buffer,
+            _ => self.bufs[b as usize].buffer,
+        };
+        let view = |b: Buf, f: vk::Format| {
+            let mine = SLOT_VIEWS.iter().position(|&v| v == (b, f)).filter(|_| own);
+            if let Some(j) = mine {
+                return slot.views[j];
+            }
+            let j = TEXEL_VIEWS.iter().position(|&v| v == (b, f));
+            j.map_or(vk::BufferView::null(), |j| self.views[j])
+        };
         let (_, last, _) = self.route();
         let routing = [
             (Buf::Stat, buffer(Buf::StateA)),
             (Buf::StateA, buffer(Buf::StateB)),
             (Buf::StateB, buffer(Buf::StateA)),
-            (last, self.readback.buffer),
+            (last, slot.readback.buffer),
         ];
-        for (set, (src, dst)) in self.sets.iter().zip(routing) {
+        for (set, (src, dst)) in slot.sets.iter().zip(routing) {
             let infos: Vec<[vk::DescriptorBufferInfo; 1]> = ALL_BUFS
                 .iter()
                 .map(|&b| {
@@ -555,43 +677,41 @@ impl Stream {
             // SAFETY: sets and buffers are valid; no set is in use yet.
             unsafe { d.update_descriptor_sets(&writes, &[]) };
         }
-
-        let info = vk::CommandPoolCreateInfo::default()
-            .queue_family_index(ctx.queue_family)
-            .flags(vk::CommandPoolCreateFlags::TRANSIENT);
-        // SAFETY: valid device.
-        self.cmd_pool = unsafe { d.create_command_pool(&info, None) }.vk("vkCreateCommandPool")?;
-        let info = vk::CommandBufferAllocateInfo::default()
-            .command_pool(self.cmd_pool)
-            .level(vk::CommandBufferLevel::PRIMARY)
-            .command_buffer_count(1);
-        // SAFETY: valid pool.
-        self.cmd = unsafe { d.allocate_command_buffers(&info) }.vk("vkAllocateCommandBuffers")?[0];
-        // SAFETY: valid device.
-        self.fence =
-            unsafe { d.create_fence(&vk::FenceCreateInfo::default(), None) }.vk("vkCreateFence")?;
-        if ctx.timestamps {
-            let info = vk::QueryPoolCreateInfo::default()
-                .query_type(vk::QueryType::TIMESTAMP)
-                .query_count(N_TIMESTAMPS);
-            // SAFETY: valid device.
-            self.queries =
-                Some(unsafe { d.create_query_pool(&info, None) }.vk("vkCreateQueryPool")?);
-        }
-        Ok(())
     }
 
     pub(crate) fn ctx_ref(&self) -> Arc<Context> {
         self.ctx.clone()
     }
 
+    /// The command buffer of the slot the next frame goes to (the one
+    /// [`Stream::prepare`] records).
     pub(crate) fn command_buffer(&self) -> vk::CommandBuffer {
-        self.cmd
+        self.slots[self.next_slot()].cmd
+    }
+
+    /// The slot the next prepared frame or one-off submission uses.
+    fn next_slot(&self) -> usize {
+        (self.head + self.count) % FRAMES_IN_FLIGHT
+    }
+
+    /// Frames submitted and not yet waited for (at most
+    /// [`FRAMES_IN_FLIGHT`]).
+    pub fn frames_in_flight(&self) -> usize {
+        self.count
+    }
+
+    /// `Error::InFlight` unless no frame is in flight: for everything but
+    /// submitting a frame.
+    fn idle(&self) -> Result<()> {
+        if self.count > 0 {
+            return Err(Error::InFlight);
+        }
+        Ok(())
     }
 
     /// Undoes [`Stream::prepare`] when its submission never happened.
     pub(crate) fn unprepare(&mut self) {
-        self.frame_index = self.pending.0;
+        self.frame_index = self.slots[self.next_slot()].pending.0;
         self.deferred = self.deferred_before;
     }
 
@@ -640,10 +760,14 @@ impl Stream {
     }
 
     /// Memory of this stream in bytes: (device buffers, host staging
-    /// buffers).
+    /// buffers). The staging buffers are each frame in flight's: its
+    /// upload and readback buffers, and on a CPU device the frame and mask
+    /// buffers of the slots after the first (docs/algorithm.md §1).
     pub fn memory_bytes(&self) -> (u64, u64) {
         let dev = self.bufs.iter().map(|b| b.size).sum();
-        (dev, self.upload.size + self.readback.size)
+        let host = self.slots.iter();
+        let host = host.map(|s| s.upload.size + s.readback.size + s.frame.size + s.mask.size);
+        (dev, host.sum())
     }
 
     /// Device bytes per pixel of the persistent and working buffers.
@@ -660,8 +784,10 @@ impl Stream {
     }
 
     /// Like [`Stream::process`], writing p(obstacle) into `out`.
+    /// Refused with `Error::InFlight` while a submitted frame is in flight.
     pub fn process_into(&mut self, rgb: &[u8], out: &mut [f32]) -> Result<Option<Timings>> {
         self.check_output(out)?;
+        self.idle()?;
         self.submit(rgb, 3 * self.width as usize, PixelFormat::Rgb8)?;
         self.wait(out)
     }
@@ -679,8 +805,9 @@ impl Stream {
 
     /// Starts a frame without waiting for it: converts and uploads `data`
     /// (`height` rows of `stride_bytes`, pixels in `format`) and submits the
-    /// whole pipeline. Collect the result with [`Stream::wait`]; one frame
-    /// may be in flight per stream.
+    /// whole pipeline. Collect the result with [`Stream::wait`]; up to
+    /// [`FRAMES_IN_FLIGHT`] frames may be in flight per stream, and waits
+    /// return them in submission order.
     pub fn submit(&mut self, data: &[u8], stride_bytes: usize, format: PixelFormat) -> Result<()> {
         self.submit_input(&FrameInput {
             data,
@@ -699,7 +826,7 @@ impl Stream {
 
     /// Validates and uploads `input` and records the frame, ready to submit.
     pub(crate) fn prepare(&mut self, input: &FrameInput<'_>) -> Result<()> {
-        if self.in_flight {
+        if self.count == FRAMES_IN_FLIGHT {
             return Err(Error::InFlight);
         }
         let (w, h) = (self.width as usize, self.height as usize);
@@ -728,12 +855,14 @@ impl Stream {
                 });
             }
         }
-        self.stage_frame(input)?;
+        let slot = self.next_slot();
+        self.stage_frame(slot, input)?;
         let direct = self.direct;
         let plan = Plan {
+            slot,
             io: Io {
-                input: (!direct).then_some((self.upload.buffer, 0)),
-                output: (!direct).then_some((self.readback.buffer, 0)),
+                input: (!direct).then_some((self.slots[slot].upload.buffer, 0)),
+                output: (!direct).then_some((self.slots[slot].readback.buffer, 0)),
                 host_read: true,
                 timestamps: self.timings,
                 mask: input.known.is_some(),
@@ -750,22 +879,24 @@ impl Stream {
         self.record_own(&plan)?;
         self.deferred_before = self.deferred;
         self.deferred = self.defers().then_some(plan.mode);
-        self.pending = (self.frame_index, input.timestamp_ns);
-        self.pending_stamped = self.timings;
+        self.slots[slot].pending = (self.frame_index, input.timestamp_ns);
+        self.slots[slot].stamped = self.timings;
         self.frame_index += 1;
         Ok(())
     }
 
-    /// Whether the frame in flight has finished (true also when none is).
+    /// Whether the oldest frame in flight has finished (true also when none
+    /// is).
     pub fn poll(&mut self) -> Result<bool> {
-        if !self.in_flight {
+        if self.count == 0 {
             return Ok(true);
         }
+        let fence = self.slots[self.head].fence;
         // SAFETY: valid fence.
-        unsafe { self.ctx.device.get_fence_status(self.fence) }.vk("vkGetFenceStatus")
+        unsafe { self.ctx.device.get_fence_status(fence) }.vk("vkGetFenceStatus")
     }
 
-    /// Waits for the frame in flight and writes its p(obstacle) into `out`
+    /// Waits for the oldest frame in flight and writes its p(obstacle) into `out`
     /// (row-major, `width·height`; [`KNOWN`] at known pixels); returns its
     /// per-stage GPU times.
     pub fn wait(&mut self, out: &mut [f32]) -> Result<Option<Timings>> {
@@ -776,31 +907,38 @@ impl Stream {
     /// capture timestamp given with it.
     pub fn wait_output(&mut self, out: &mut [f32]) -> Result<FrameOutput> {
         self.check_output(out)?;
-        if !self.in_flight {
+        if self.count == 0 {
             return Err(Error::NothingInFlight);
         }
-        self.wait_cmd()?;
-        self.finish(out)
+        let slot = self.wait_cmd()?;
+        self.finish_slot(slot, out)
     }
 
-    /// Reads the finished frame's output and timestamps.
+    /// Reads the output and timestamps of the frame [`Stream::prepare`]
+    /// recorded last, finished ([`crate::Engine::process_batch`]).
     pub(crate) fn finish(&mut self, out: &mut [f32]) -> Result<FrameOutput> {
-        let bytes = self.readback.mapped().ok_or_else(unmapped)?;
+        self.finish_slot(self.next_slot(), out)
+    }
+
+    /// Reads slot `slot`'s finished frame: output and timestamps.
+    fn finish_slot(&mut self, slot: usize, out: &mut [f32]) -> Result<FrameOutput> {
+        let s = &self.slots[slot];
+        let bytes = s.readback.mapped().ok_or_else(unmapped)?;
         for (o, b) in out.iter_mut().zip(bytes.chunks_exact(4)) {
             *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         }
         Ok(FrameOutput {
-            sequence: self.pending.0,
-            timestamp_ns: self.pending.1,
-            timings: if self.pending_stamped {
-                self.read_timestamps()?
+            sequence: s.pending.0,
+            timestamp_ns: s.pending.1,
+            timings: if s.stamped {
+                self.read_timestamps(slot)?
             } else {
                 None
             },
         })
     }
 
-    fn stage_frame(&mut self, input: &FrameInput<'_>) -> Result<()> {
+    fn stage_frame(&mut self, slot: usize, input: &FrameInput<'_>) -> Result<()> {
         let (w, bpp, stride) = (
             self.width as usize,
             input.format.bytes_per_pixel(),
@@ -809,15 +947,21 @@ impl Stream {
         let n = self.npix();
         // Direct: into the host-visible frame and mask buffers themselves;
         // else into the upload buffer, frame then mask bits.
-        let (frame, mask) = if self.direct {
+        let (frame, mask) = if self.direct && slot == 0 {
             let (head, tail) = self.bufs.split_at_mut(Buf::Mask as usize);
             let frame = head[Buf::Frame as usize]
                 .mapped_mut()
                 .ok_or_else(unmapped)?;
             let mask = tail[0].mapped_mut().ok_or_else(unmapped)?;
             (&mut frame[..4 * n], mask)
+        } else if self.direct {
+            let s = &mut self.slots[slot];
+            let frame = s.frame.mapped_mut().ok_or_else(unmapped)?;
+            let mask = s.mask.mapped_mut().ok_or_else(unmapped)?;
+            (&mut frame[..4 * n], mask)
         } else {
-            self.upload
+            self.slots[slot]
+                .upload
                 .mapped_mut()
                 .ok_or_else(unmapped)?
                 .split_at_mut(4 * n)
@@ -886,10 +1030,9 @@ impl Stream {
         output: vk::Buffer,
         output_offset: u64,
     ) -> Result<()> {
-        if self.in_flight {
-            return Err(Error::InFlight);
-        }
+        self.idle()?;
         let plan = Plan {
+            slot: self.next_slot(),
             io: Io {
                 input: Some((input, input_offset)),
                 output: Some((output, output_offset)),
@@ -917,11 +1060,11 @@ impl Stream {
     /// `Stage::Learn` learns in the mode of the current frame index; no
     /// upload or readback happens, and the frame counter does not move.
     pub fn run_stages(&mut self, stages: &[Stage]) -> Result<Option<Timings>> {
-        if self.in_flight {
-            return Err(Error::InFlight);
-        }
+        self.idle()?;
         self.apply_deferred()?;
+        let slot = self.next_slot();
         let plan = Plan {
+            slot,
             io: Io {
                 input: None,
                 output: None,
@@ -941,7 +1084,7 @@ impl Stream {
         self.record_own(&plan)?;
         self.submit_cmd()?;
         self.wait_cmd()?;
-        self.read_timestamps()
+        self.read_timestamps(slot)
     }
 
     /// The buffer holding the final p(b) after annealing.
@@ -977,53 +1120,63 @@ impl Stream {
         })
     }
 
-    /// Resets the pool and records the stream's command buffer with `f`.
+    /// Resets the next slot's pool and records its command buffer with `f`.
     fn rerecord(&mut self, f: impl FnOnce(&Self, vk::CommandBuffer)) -> Result<()> {
-        if self.in_flight {
+        if self.count == FRAMES_IN_FLIGHT {
             return Err(Error::InFlight);
         }
         let ctx = self.ctx.clone();
         let d = &ctx.device;
-        // SAFETY: nothing of this stream is in flight, so the pool may be
-        // reset and the buffer re-recorded.
+        let slot = &self.slots[self.next_slot()];
+        let (pool, cmd) = (slot.cmd_pool, slot.cmd);
+        // SAFETY: the next slot is not in flight (its last submission was
+        // waited for), so its pool may be reset and its buffer re-recorded.
         unsafe {
-            d.reset_command_pool(self.cmd_pool, vk::CommandPoolResetFlags::empty())
+            d.reset_command_pool(pool, vk::CommandPoolResetFlags::empty())
                 .vk("vkResetCommandPool")?;
             let begin = vk::CommandBufferBeginInfo::default()
                 .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-            d.begin_command_buffer(self.cmd, &begin)
+            d.begin_command_buffer(cmd, &begin)
                 .vk("vkBeginCommandBuffer")?;
-            f(self, self.cmd);
-            d.end_command_buffer(self.cmd).vk("vkEndCommandBuffer")?;
+            f(self, cmd);
+            d.end_command_buffer(cmd).vk("vkEndCommandBuffer")?;
         }
         Ok(())
     }
 
+    /// Submits the next slot's recorded command buffer; it is then in
+    /// flight.
     pub(crate) fn submit_cmd(&mut self) -> Result<()> {
-        let cbs = [self.cmd];
+        let slot = &self.slots[self.next_slot()];
+        let cbs = [slot.cmd];
         let submit = [vk::SubmitInfo::default().command_buffers(&cbs)];
         let queue = self.ctx.queue();
         // SAFETY: recorded command buffer, unsignaled fence, queue
         // externally synchronized by the mutex.
-        unsafe { self.ctx.device.queue_submit(*queue, &submit, self.fence) }.vk("vkQueueSubmit")?;
-        self.in_flight = true;
+        unsafe { self.ctx.device.queue_submit(*queue, &submit, slot.fence) }.vk("vkQueueSubmit")?;
+        drop(queue);
+        self.count += 1;
         Ok(())
     }
 
-    fn wait_cmd(&mut self) -> Result<()> {
+    /// Waits for the oldest submission in flight; returns its slot.
+    fn wait_cmd(&mut self) -> Result<usize> {
         let d = &self.ctx.device;
+        let slot = self.head;
+        let fence = self.slots[slot].fence;
         // SAFETY: valid fence.
         unsafe {
-            d.wait_for_fences(&[self.fence], true, u64::MAX)
+            d.wait_for_fences(&[fence], true, u64::MAX)
                 .vk("vkWaitForFences")?;
-            d.reset_fences(&[self.fence]).vk("vkResetFences")?;
+            d.reset_fences(&[fence]).vk("vkResetFences")?;
         }
-        self.in_flight = false;
-        Ok(())
+        self.head = (self.head + 1) % FRAMES_IN_FLIGHT;
+        self.count -= 1;
+        Ok(slot)
     }
 
-    fn read_timestamps(&self) -> Result<Option<Timings>> {
-        let Some(pool) = self.queries else {
+    fn read_timestamps(&self, slot: usize) -> Result<Option<Timings>> {
+        let Some(pool) = self.slots[slot].queries else {
             return Ok(None);
         };
         let mut ts = [0u64; N_TIMESTAMPS as usize];
@@ -1065,7 +1218,12 @@ impl Stream {
             // SAFETY: `cb` is recording (caller's contract).
             unsafe { s2.barrier(d, cb, h) }
         };
-        let queries = self.queries.filter(|_| plan.io.timestamps);
+        let queries = self.slots[plan.slot].queries.filter(|_| plan.io.timestamps);
+        // A direct frame uses its slot's sets, which name the slot's frame,
+        // mask and readback buffers; everything else reads `Buf::Frame` and
+        // `Buf::Mask`, which the first slot's sets name.
+        let set_slot = if plan.io.direct { plan.slot } else { 0 };
+        let sets = &self.slots[set_slot].sets;
         let stamp = |stage: vk::PipelineStageFlags2, q: u32| {
             if let Some(pool) = queries {
                 // SAFETY: as above; the pool was reset at the start.
@@ -1116,9 +1274,9 @@ impl Stream {
             // Edges and classification are independent: no barrier between.
             if plan.edges {
                 if self.width % 4 == 0 {
-                    run.run(ctx.pipelines.edges4, self.sets[0], &push, 32);
+                    run.run(ctx.pipelines.edges4, sets[0], &push, 32);
                 } else {
-                    run.run(ctx.pipelines.edges, self.sets[0], &push, 1);
+                    run.run(ctx.pipelines.edges, sets[0], &push, 1);
                 }
             }
             stamp(St::COMPUTE_SHADER, 2);
@@ -1126,11 +1284,11 @@ impl Stream {
                 if quads {
                     match plan.deferred {
                         // The previous frame's weight update first.
-                        Some(mode) => self.run_deferred(&run, mode, 0),
-                        None => run.run(ctx.pipelines.classify4, self.sets[0], &push, 4),
+                        Some(mode) => self.run_deferred(&run, mode, 0, set_slot),
+                        None => run.run(ctx.pipelines.classify4, sets[0], &push, 4),
                     }
                 } else {
-                    run.run(ctx.pipelines.classify, self.sets[0], &push, 1);
+                    run.run(ctx.pipelines.classify, sets[0], &push, 1);
                 }
             }
             stamp(St::COMPUTE_SHADER, 3);
@@ -1164,7 +1322,7 @@ impl Stream {
                         n if n % 2 == 1 => 1,
                         _ => 2,
                     };
-                    run.run_groups(anneal, self.sets[set], &push, groups);
+                    run.run_groups(anneal, sets[set], &push, groups);
                 }
                 barrier(command::COMPUTE_TO_COMPUTE);
             }
@@ -1174,7 +1332,7 @@ impl Stream {
                     // Weights and output, then the replacements learn4
                     // listed, through an indirect dispatch sized on the
                     // device (glsl/replace_args.comp).
-                    let set = self.sets[learn_set];
+                    let set = sets[learn_set];
                     run.run(ctx.pipelines.learn4, set, &push, 4);
                     barrier(command::COMPUTE_TO_COMPUTE);
                     run.run_groups(ctx.pipelines.replace_args, set, &push, [1, 1, 1]);
@@ -1182,10 +1340,10 @@ impl Stream {
                     run.run_indirect(ctx.pipelines.replace4, set, &push, buf(Buf::ReplaceArgs));
                     if plan.learn_now {
                         barrier(command::COMPUTE_TO_COMPUTE);
-                        self.run_deferred(&run, plan.mode, FLAG_UPDATE_ONLY);
+                        self.run_deferred(&run, plan.mode, FLAG_UPDATE_ONLY, set_slot);
                     }
                 } else {
-                    run.run(ctx.pipelines.learn, self.sets[learn_set], &push, 1);
+                    run.run(ctx.pipelines.learn, sets[learn_set], &push, 1);
                 }
             }
             stamp(St::COMPUTE_SHADER, 5);
@@ -1216,13 +1374,14 @@ impl Stream {
         let Some(mode) = self.deferred else {
             return Ok(());
         };
+        self.idle()?;
         self.rerecord(|s, cb| {
             let ctx = &s.ctx;
             let (d, sync2) = (&ctx.device, &ctx.sync2);
             // SAFETY: `cb` is recording on this stream's device.
             unsafe {
                 sync2.barrier(d, cb, command::PREVIOUS_FRAME);
-                s.run_deferred(&s.dispatch(cb), mode, FLAG_UPDATE_ONLY);
+                s.run_deferred(&s.dispatch(cb), mode, FLAG_UPDATE_ONLY, 0);
             }
         })?;
         self.submit_cmd()?;
@@ -1233,14 +1392,21 @@ impl Stream {
 
     /// Records classify4 applying the weight update of `mode`'s frame
     /// (`FLAG_PENDING`, plus `flags`: `FLAG_UPDATE_ONLY` for the update
-    /// alone), over the set whose src is that frame's final p(b).
+    /// alone), over slot `slot`'s set whose src is that frame's final p(b)
+    /// (any slot's: the update does not depend on the frame).
     ///
     /// # Safety
     /// `run.cb` must be recording on this stream's device.
-    unsafe fn run_deferred(&self, run: &Dispatch<'_>, mode: FrameLearning, flags: u32) {
+    unsafe fn run_deferred(
+        &self,
+        run: &Dispatch<'_>,
+        mode: FrameLearning,
+        flags: u32,
+        slot: usize,
+    ) {
         let mut push = Push::new(&self.params, self.width, self.height, mode);
         push.flags |= FLAG_PENDING | flags;
-        let set = self.sets[self.route().0];
+        let set = self.slots[slot].sets[self.route().0];
         // SAFETY: forwarded from the caller.
         unsafe { run.run(self.ctx.pipelines.classify4, set, &push, 4) };
     }
@@ -1259,6 +1425,7 @@ impl Stream {
 
     /// Runs `f` in a one-off submission ordered after all earlier work.
     fn one_off(&mut self, f: impl FnOnce(&ash::Device, vk::CommandBuffer)) -> Result<()> {
+        self.idle()?;
         self.rerecord(|s, cb| {
             let (d, sync2) = (&s.ctx.device, &s.ctx.sync2);
             // SAFETY: `cb` is recording on this stream's device.
@@ -1268,7 +1435,7 @@ impl Stream {
             unsafe { sync2.barrier(d, cb, command::COPY_TO_HOST) };
         })?;
         self.submit_cmd()?;
-        self.wait_cmd()
+        self.wait_cmd().map(|_| ())
     }
 
     /// Fills a device buffer with a repeated 32-bit pattern (tests poison
@@ -1460,21 +1627,27 @@ impl Drop for Stream {
     fn drop(&mut self) {
         let ctx = self.ctx.clone();
         let d = &ctx.device;
-        if self.in_flight {
-            // A frame submitted and never waited for: let it finish first. On
-            // device loss the wait fails and the GPU is gone anyway.
+        for i in 0..self.count {
+            // Frames submitted and never waited for: let them finish first.
+            // On device loss the wait fails and the GPU is gone anyway.
+            let fence = self.slots[(self.head + i) % FRAMES_IN_FLIGHT].fence;
             // SAFETY: valid fence.
-            let _ = unsafe { d.wait_for_fences(&[self.fence], true, u64::MAX) };
+            let _ = unsafe { d.wait_for_fences(&[fence], true, u64::MAX) };
         }
         // SAFETY: no submission of this stream is pending (waited above);
         // work recorded into a caller's command buffer must have completed
         // (record_into's contract). Null handles are ignored.
         unsafe {
-            if let Some(q) = self.queries.take() {
-                d.destroy_query_pool(q, None);
+            for slot in &mut self.slots {
+                if let Some(q) = slot.queries.take() {
+                    d.destroy_query_pool(q, None);
+                }
+                d.destroy_fence(slot.fence, None);
+                d.destroy_command_pool(slot.cmd_pool, None);
+                for v in slot.views {
+                    d.destroy_buffer_view(v, None);
+                }
             }
-            d.destroy_fence(self.fence, None);
-            d.destroy_command_pool(self.cmd_pool, None);
             d.destroy_descriptor_pool(self.desc_pool, None);
             for v in self.views {
                 d.destroy_buffer_view(v, None);
@@ -1484,8 +1657,12 @@ impl Drop for Stream {
         for b in &mut self.bufs {
             b.destroy(d, &mut alloc);
         }
-        self.upload.destroy(d, &mut alloc);
-        self.readback.destroy(d, &mut alloc);
+        for slot in &mut self.slots {
+            slot.upload.destroy(d, &mut alloc);
+            slot.readback.destroy(d, &mut alloc);
+            slot.frame.destroy(d, &mut alloc);
+            slot.mask.destroy(d, &mut alloc);
+        }
     }
 }
 

@@ -1,10 +1,10 @@
-//! Frame input in every pixel format and row stride, and the non-blocking
-//! submit / poll / wait pair.
+//! Frame input in every pixel format and row stride, the non-blocking
+//! submit / poll / wait pair, and frames in flight.
 
 mod common;
 
 use common::{seed, Rng};
-use riskseg::{Error, Params, PixelFormat};
+use riskseg::{Error, FrameInput, Params, PixelFormat, FRAMES_IN_FLIGHT};
 
 fn convert(rgb: &[u8], w: usize, h: usize, format: PixelFormat, pad: usize) -> (Vec<u8>, usize) {
     let bpp = format.bytes_per_pixel();
@@ -69,25 +69,36 @@ fn submit_poll_wait() {
     let mut out = vec![0.0; (w * h) as usize];
     assert!(s.poll().unwrap(), "nothing in flight counts as done");
     assert!(matches!(s.wait(&mut out), Err(Error::NothingInFlight)));
+    assert_eq!(FRAMES_IN_FLIGHT, 2);
     s.submit(&frame, 3 * w as usize, PixelFormat::Rgb8).unwrap();
-    assert!(matches!(
-        s.submit(&frame, 3 * w as usize, PixelFormat::Rgb8),
-        Err(Error::InFlight)
-    ));
     assert!(
         matches!(s.model(), Err(Error::InFlight)),
         "no readback while a frame is in flight"
     );
+    assert!(
+        matches!(s.process_into(&frame, &mut out), Err(Error::InFlight)),
+        "process would wait for another frame than its own"
+    );
+    s.submit(&frame, 3 * w as usize, PixelFormat::Rgb8).unwrap();
+    assert_eq!(s.frames_in_flight(), 2);
+    assert!(matches!(
+        s.submit(&frame, 3 * w as usize, PixelFormat::Rgb8),
+        Err(Error::InFlight)
+    ));
+    assert!(matches!(s.run_stages(&[]), Err(Error::InFlight)));
     while !s.poll().unwrap() {
         std::thread::yield_now();
     }
-    let t = s.wait(&mut out).unwrap();
-    assert!(t.is_some());
+    let first = s.wait_output(&mut out).unwrap();
+    assert_eq!(first.sequence, 0, "waits return frames in submission order");
+    assert!(first.timings.is_some());
     assert!(
         out.iter().all(|p| *p == 1.0),
         "the first frame of an empty model is all obstacle"
     );
-    assert_eq!(s.frame_index(), 1);
+    assert_eq!(s.wait_output(&mut out).unwrap().sequence, 1);
+    assert!(matches!(s.wait(&mut out), Err(Error::NothingInFlight)));
+    assert_eq!(s.frame_index(), 2);
     // A frame submitted and dropped without waiting is cleaned up.
     s.submit(&frame, 3 * w as usize, PixelFormat::Rgb8).unwrap();
     drop(s);
@@ -140,5 +151,64 @@ fn timings_can_be_turned_off_without_changing_the_output() {
     plain.set_timings(true);
     let rgb = vec![128u8; (w * h * 3) as usize];
     assert!(plain.process(&rgb).unwrap().1.is_some());
+    common::assert_no_validation_errors(&engine);
+}
+
+/// Frames submitted two at a time give, bit for bit, what frames processed
+/// one at a time give: each frame in flight has its own input, mask and
+/// output buffers (on lavapipe, host-written frame and mask buffers of its
+/// own), and the device runs them in order.
+#[test]
+fn frames_in_flight_match_one_at_a_time() {
+    let mut rng = Rng::new(seed("frames_in_flight_match_one_at_a_time"));
+    let engine = common::engine();
+    let (w, h) = (48usize, 20usize);
+    let params = Params::default();
+    let mut one = engine.create_stream(w as u32, h as u32, &params).unwrap();
+    let mut two = engine.create_stream(w as u32, h as u32, &params).unwrap();
+    let frames: Vec<Vec<u8>> = (0..9)
+        .map(|_| {
+            let base = (rng.next_u64() % 200) as u8;
+            (0..w * h * 3)
+                .map(|_| base + (rng.next_u64() % 40) as u8)
+                .collect()
+        })
+        .collect();
+    // A known-pixel mask on every third frame, different each time.
+    let masks: Vec<Option<Vec<u8>>> = (0..frames.len())
+        .map(|t| {
+            (t % 3 == 1).then(|| {
+                (0..w * h)
+                    .map(|_| (rng.next_u64() % 5 == 0) as u8)
+                    .collect()
+            })
+        })
+        .collect();
+    let input = |t: usize| FrameInput {
+        data: &frames[t],
+        stride: 3 * w,
+        format: PixelFormat::Rgb8,
+        known: masks[t].as_deref(),
+        timestamp_ns: 1000 + t as u64,
+    };
+    let mut want = Vec::new();
+    for t in 0..frames.len() {
+        let mut out = vec![f32::NAN; w * h];
+        one.submit_input(&input(t)).unwrap();
+        one.wait(&mut out).unwrap();
+        want.push(out);
+    }
+    two.submit_input(&input(0)).unwrap();
+    for (t, want) in want.iter().enumerate() {
+        if t + 1 < frames.len() {
+            two.submit_input(&input(t + 1)).unwrap();
+        }
+        let mut out = vec![f32::NAN; w * h];
+        let got = two.wait_output(&mut out).unwrap();
+        assert_eq!(got.sequence, t as u64);
+        assert_eq!(got.timestamp_ns, 1000 + t as u64);
+        assert_eq!(&out, want, "frame {t}");
+    }
+    assert_eq!(two.model().unwrap(), one.model().unwrap());
     common::assert_no_validation_errors(&engine);
 }

@@ -42,7 +42,8 @@ pub enum riskseg_status {
     /// Any other argument is invalid (the message says which): a device
     /// name that is not UTF-8, both a device index and a name, ...
     InvalidArgument = 8,
-    /// The stream already has a frame in flight: wait for it first.
+    /// Frames in flight prevent it: a submit while two are in flight, or
+    /// anything but submit, poll and wait while one is. Wait first.
     Busy = 9,
     /// `riskseg_stream_wait` with no frame in flight.
     NothingInFlight = 10,
@@ -114,7 +115,7 @@ impl riskseg_status {
             riskseg_status::InvalidStride => c"row stride smaller than a row",
             riskseg_status::UnsupportedFormat => c"unsupported format or enum value",
             riskseg_status::InvalidArgument => c"invalid argument",
-            riskseg_status::Busy => c"a frame is already in flight",
+            riskseg_status::Busy => c"frames in flight prevent it: wait first",
             riskseg_status::NothingInFlight => c"no frame is in flight",
             riskseg_status::Loader => c"the Vulkan loader could not be loaded",
             riskseg_status::NoDevice => c"no usable Vulkan device",

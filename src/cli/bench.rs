@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use image::imageops::{self, FilterType};
 use image::RgbImage;
-use riskseg::{BatchItem, Engine, FrameInput, Params, Stream, Timings};
+use riskseg::{BatchItem, Engine, FrameInput, Params, Stream, Timings, FRAMES_IN_FLIGHT};
 use serde_json::json;
 
 use super::frames::{self, Frame};
@@ -367,7 +367,12 @@ fn resize(f: &Frame, width: u32, height: u32) -> Vec<u8> {
 /// end-to-end fps (on lavapipe each timestamp is a synchronization point,
 /// which a caller who wants no per-stage times does not pay:
 /// `Stream::set_timings`), then with them, for the per-stage medians and
-/// `fps_timed`.
+/// `fps_timed`. One stream runs the first pass as a camera loop would,
+/// with frames in flight (`riskseg::FRAMES_IN_FLIGHT`): frame i + 1 is
+/// submitted before frame i is waited for, so its conversion and upload,
+/// and frame i's readback, overlap the device's work; the timed pass
+/// processes one frame at a time. Batches of several streams are one
+/// submission a frame.
 fn measure(
     engine: &Engine,
     params: &Params,
@@ -422,10 +427,30 @@ fn measure(
     }
     let mut walls = Vec::with_capacity(measured);
     let t_all = Instant::now();
-    for i in 0..measured {
-        let t0 = Instant::now();
-        step(&mut streams, i, &mut ignored).map_err(ctx)?;
-        walls.push(t0.elapsed().as_secs_f64() * 1e3);
+    if n_streams == 1 {
+        // Per frame, the wall time from one output to the next.
+        let s = &mut streams[0];
+        let rgb = |i: usize| FrameInput::rgb(frame(i), width);
+        let ahead = FRAMES_IN_FLIGHT.min(measured);
+        for i in 0..ahead {
+            s.submit_input(&rgb(i)).map_err(|e| ctx(e.into()))?;
+        }
+        let mut out = vec![0.0f32; npix];
+        let mut t0 = Instant::now();
+        for i in 0..measured {
+            s.wait(&mut out).map_err(|e| ctx(e.into()))?;
+            if i + ahead < measured {
+                s.submit_input(&rgb(i + ahead)).map_err(|e| ctx(e.into()))?;
+            }
+            walls.push(t0.elapsed().as_secs_f64() * 1e3);
+            t0 = Instant::now();
+        }
+    } else {
+        for i in 0..measured {
+            let t0 = Instant::now();
+            step(&mut streams, i, &mut ignored).map_err(ctx)?;
+            walls.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
     }
     let seconds = t_all.elapsed().as_secs_f64();
     for s in streams.iter_mut() {

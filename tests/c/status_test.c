@@ -391,19 +391,26 @@ static void check_formats(void) {
     }
 }
 
-/* submit / poll / wait, and what a frame in flight refuses. */
+/* submit / poll / wait with two frames in flight, and what frames in flight
+ * refuse. */
 static void check_in_flight(void) {
     static unsigned char rgb[W * H * 3];
-    static float out[W * H], ref[W * H];
+    static float out[W * H], ref[2][W * H];
     riskseg_stream *a = new_stream(), *b = new_stream();
     bool done = false;
 
-    for (unsigned f = 0; f < FRAMES; f++) {
-        make_frame(f, rgb);
-        OK(riskseg_stream_process(a, rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8, ref, W * 4,
-                                  RISKSEG_OUTPUT_TYPE_F32, NULL));
-        OK(riskseg_stream_submit(b, rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8));
-        memset(rgb, 0, sizeof rgb); /* submit copied the frame */
+    for (unsigned f = 0; f + 1 < FRAMES; f += 2) {
+        for (unsigned k = 0; k < 2; k++) {
+            make_frame(f + k, rgb);
+            OK(riskseg_stream_process(a, rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8, ref[k], W * 4,
+                                      RISKSEG_OUTPUT_TYPE_F32, NULL));
+        }
+        for (unsigned k = 0; k < 2; k++) {
+            make_frame(f + k, rgb);
+            OK(riskseg_stream_submit(b, rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8));
+            memset(rgb, 0, sizeof rgb); /* submit copied the frame */
+        }
+        /* two frames in flight: a third waits its turn */
         EXPECT(riskseg_stream_submit(b, rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8),
                RISKSEG_STATUS_BUSY);
         EXPECT(riskseg_stream_process(b, rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8, out, W * 4,
@@ -425,8 +432,11 @@ static void check_in_flight(void) {
         } while (!done && ++polls < 60000);
         CHECK(done);
         riskseg_timings t;
+        /* in submission order */
         OK(riskseg_stream_wait(b, out, W * 4, RISKSEG_OUTPUT_TYPE_F32, &t));
-        CHECK(memcmp(out, ref, sizeof out) == 0);
+        CHECK(memcmp(out, ref[0], sizeof out) == 0);
+        OK(riskseg_stream_wait(b, out, W * 4, RISKSEG_OUTPUT_TYPE_F32, &t));
+        CHECK(memcmp(out, ref[1], sizeof out) == 0);
         EXPECT(riskseg_stream_wait(b, out, W * 4, RISKSEG_OUTPUT_TYPE_F32, NULL),
                RISKSEG_STATUS_NOTHING_IN_FLIGHT);
         OK(riskseg_stream_poll(b, &done));
