@@ -74,14 +74,9 @@ layout(std430, set = 0, binding = 7) buffer Aux { uint8_t aux[]; };
 layout(std430, set = 0, binding = 8) readonly buffer Mask { uint mask[]; };
 // Prototype replacement, gathered by learn4.comp and done by replace4.comp
 // (src/stream.rs `Buf::Replace`): the quads with a pixel to replace, and
-// the indirect dispatch {x, y, z} over them, their count, and the count
-// being gathered (replace_args.comp moves it over and zeroes it).
+// their count (zeroed by a fill at the start of every frame that learns).
 layout(std430, set = 0, binding = 9) buffer Replace { uint replace_list[]; };
-layout(std430, set = 0, binding = 10) buffer ReplaceArgs {
-    uint replace_groups[3];
-    uint replace_count;
-    uint replace_accum;
-};
+layout(std430, set = 0, binding = 10) buffer ReplaceCount { uint replace_count; };
 // Slots in use, one byte per pixel (pixel 4q + c in byte c of word q):
 // 1 + the highest occupied slot, 0 for none; every slot from it on is
 // empty, so the quad shaders stop their prototype loops there

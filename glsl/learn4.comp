@@ -56,6 +56,6 @@ void main() {
     }
     aux4[q] = auxw | skip;
     if (replaces != 0u) {
-        replace_list[atomicAdd(replace_accum, 1u)] = q;
+        replace_list[atomicAdd(replace_count, 1u)] = q;
     }
 }

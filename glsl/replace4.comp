@@ -1,6 +1,6 @@
 #version 460
 // Stage 4, second part (pixel count a multiple of 4): the quads learn4.comp
-// listed, learned whole here, one invocation per listed quad: the weight
+// listed, learned whole here, one invocation per listed quad at a time: the weight
 // update of every pixel (which the next frame's classify4.comp then skips:
 // AUX_SKIP), then prototype replacement. Twin: src/reference/learn.rs
 // `learn_pixel`.
@@ -13,12 +13,8 @@
 #define QUAD
 #include "common.glsl"
 
-void main() {
-    uint item = pixel_index();
-    if (item >= replace_count) {
-        return;
-    }
-    uint q = replace_list[item]; // pixels 4q .. 4q + 3
+// Learns quad q (pixels 4q .. 4q + 3) whole.
+void replace_quad(uint q) {
     uint p0 = q << 2;
     uint known = (load_mask(p0 >> 5) >> (p0 & 31u)) & 0xFu;
     vec4 pb = imageLoad(src4_t, int(q));
@@ -84,4 +80,13 @@ void main() {
     }
     // Learned: the next frame's deferred update skips all four pixels.
     aux4[q] = auxw | (AUX_SKIP * 0x01010101u);
+}
+
+// A fixed grid walks the list (grid-stride), its length known only on the
+// device: no dispatch sized from it, so no pass to size one.
+void main() {
+    uint stride = gl_NumWorkGroups.x * gl_NumWorkGroups.y * gl_WorkGroupSize.x;
+    for (uint item = pixel_index(); item < replace_count; item += stride) {
+        replace_quad(replace_list[item]);
+    }
 }

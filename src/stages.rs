@@ -163,25 +163,6 @@ impl Dispatch<'_> {
         }
     }
 
-    /// As `run`, with the workgroup count read on the device from the
-    /// start of `args` (a `VkDispatchIndirectCommand`).
-    ///
-    /// # Safety
-    /// As `run`; `args` must have indirect usage and hold a valid count.
-    pub unsafe fn run_indirect(
-        &self,
-        pipeline: vk::Pipeline,
-        set: vk::DescriptorSet,
-        push: &Push,
-        args: vk::Buffer,
-    ) {
-        // SAFETY: forwarded from the caller.
-        unsafe {
-            self.bind(pipeline, set, push);
-            self.device.cmd_dispatch_indirect(self.cb, args, 0);
-        }
-    }
-
     /// # Safety
     /// As `run`.
     unsafe fn bind(&self, pipeline: vk::Pipeline, set: vk::DescriptorSet, push: &Push) {

@@ -46,8 +46,9 @@ pub enum Buf {
     /// The quads learning listed for prototype replacement, one `u32`
     /// each (glsl/learn4.comp, replace4.comp), 1 B/px.
     Replace = 9,
-    /// The replacement pass's indirect dispatch and its counts, 32 B.
-    ReplaceArgs = 10,
+    /// The length of `Replace`, one `u32` (zeroed by a fill at the start
+    /// of every frame that learns).
+    ReplaceCount = 10,
     /// Slots in use per pixel, 1 B/px: 1 + the highest occupied slot, 0
     /// for none (every slot from it on is empty; the quad shaders' loops
     /// stop there). Kept by glsl/replace4.comp, derived by
@@ -67,7 +68,7 @@ const ALL_BUFS: [Buf; 12] = [
     Buf::Aux,
     Buf::Mask,
     Buf::Replace,
-    Buf::ReplaceArgs,
+    Buf::ReplaceCount,
     Buf::Slots,
 ];
 
@@ -359,7 +360,7 @@ fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
         Buf::Bits | Buf::Mask => 4 * npix.div_ceil(32),
         Buf::Aux => npix,
         Buf::Replace | Buf::Slots => 4 * npix.div_ceil(4),
-        Buf::ReplaceArgs => 32,
+        Buf::ReplaceCount => 4,
     }
 }
 
@@ -453,9 +454,6 @@ impl Stream {
         s.clear_model()?;
         // No pixel is known until a frame says so (also for `run_stages`).
         s.fill_buffer(Buf::Mask, 0)?;
-        // Learning's replacement count starts at zero; replace_args.comp
-        // zeroes it again every frame.
-        s.fill_buffer(Buf::ReplaceArgs, 0)?;
         Ok(s)
     }
 
@@ -483,14 +481,10 @@ impl Stream {
                     Buf::Aux => "aux",
                     Buf::Mask => "known mask",
                     Buf::Replace => "replacement list",
-                    Buf::ReplaceArgs => "replacement dispatch",
+                    Buf::ReplaceCount => "replacement count",
                     Buf::Slots => "slots in use",
                 };
-                let usage = if b == Buf::ReplaceArgs {
-                    storage | vk::BufferUsageFlags::INDIRECT_BUFFER
-                } else {
-                    storage
-                };
+                let usage = storage;
                 let location = if self.direct && matches!(b, Buf::Frame | Buf::Mask) {
                     MemoryLocation::CpuToGpu
                 } else {
@@ -1267,7 +1261,12 @@ impl Stream {
             if clear_bits {
                 d.cmd_fill_buffer(cb, buf(Buf::Bits), 0, vk::WHOLE_SIZE, 0);
             }
-            if plan.io.input.is_some() || clear_bits {
+            // learn4 appends to the replacement list from zero.
+            let clear_count = plan.learn && quads;
+            if clear_count {
+                d.cmd_fill_buffer(cb, buf(Buf::ReplaceCount), 0, vk::WHOLE_SIZE, 0);
+            }
+            if plan.io.input.is_some() || clear_bits || clear_count {
                 barrier(command::UPLOAD_TO_COMPUTE);
             }
             stamp(St::ALL_TRANSFER, 1);
@@ -1329,15 +1328,13 @@ impl Stream {
             stamp(St::COMPUTE_SHADER, 4);
             if plan.learn {
                 if quads {
-                    // Weights and output, then the replacements learn4
-                    // listed, through an indirect dispatch sized on the
-                    // device (glsl/replace_args.comp).
+                    // Output and skip marks, then the replacements learn4
+                    // listed, walked by a fixed grid (glsl/replace4.comp).
                     let set = sets[learn_set];
                     run.run(ctx.pipelines.learn4, set, &push, 4);
                     barrier(command::COMPUTE_TO_COMPUTE);
-                    run.run_groups(ctx.pipelines.replace_args, set, &push, [1, 1, 1]);
-                    barrier(command::COMPUTE_TO_INDIRECT);
-                    run.run_indirect(ctx.pipelines.replace4, set, &push, buf(Buf::ReplaceArgs));
+                    let groups = self.replace_groups();
+                    run.run_groups(ctx.pipelines.replace4, set, &push, [groups, 1, 1]);
                     if plan.learn_now {
                         barrier(command::COMPUTE_TO_COMPUTE);
                         self.run_deferred(&run, plan.mode, FLAG_UPDATE_ONLY, set_slot);
@@ -1360,6 +1357,19 @@ impl Stream {
             }
             stamp(St::ALL_COMMANDS, 6);
         }
+    }
+
+    /// Workgroups of replace4.comp's fixed grid. A CPU device: one per
+    /// thread, since llvmpipe gives each thread an equal run of workgroups
+    /// and the list is short (0.1–4 % of highway's quads once the model has
+    /// formed). A GPU: enough for every quad of a first frame, capped.
+    fn replace_groups(&self) -> u32 {
+        let ctx = &self.ctx;
+        if ctx.cpu_threads > 0 {
+            return ctx.cpu_threads;
+        }
+        let quads = (self.npix() / 4) as u32;
+        quads.div_ceil(ctx.pipelines.workgroup).clamp(1, 1024)
     }
 
     /// Whether learning defers its weight update to the next frame's

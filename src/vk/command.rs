@@ -49,20 +49,6 @@ pub const COMPUTE_TO_COMPUTE: Hazard = Hazard {
     dst_access: A::from_raw(A::SHADER_STORAGE_READ.as_raw() | A::SHADER_STORAGE_WRITE.as_raw()),
 };
 
-/// A pass's writes of an indirect dispatch's arguments (and of the buffers
-/// that dispatch reads) before the dispatch: glsl/replace_args.comp before
-/// replace4.comp.
-pub const COMPUTE_TO_INDIRECT: Hazard = Hazard {
-    src_stage: S::COMPUTE_SHADER,
-    src_access: A::SHADER_STORAGE_WRITE,
-    dst_stage: S::from_raw(S::DRAW_INDIRECT.as_raw() | S::COMPUTE_SHADER.as_raw()),
-    dst_access: A::from_raw(
-        A::INDIRECT_COMMAND_READ.as_raw()
-            | A::SHADER_STORAGE_READ.as_raw()
-            | A::SHADER_STORAGE_WRITE.as_raw(),
-    ),
-};
-
 /// Shader writes of the output straight into the mapped readback buffer
 /// (a CPU device's direct frames) before the host reads it.
 pub const COMPUTE_TO_HOST: Hazard = Hazard {

@@ -137,10 +137,8 @@ pub struct Pipelines {
     pub classify4: vk::Pipeline,
     pub learn4: vk::Pipeline,
     /// Prototype replacement for the quads learn4 lists
-    /// (glsl/replace4.comp), dispatched indirectly with the workgroup count
-    /// glsl/replace_args.comp writes.
+    /// (glsl/replace4.comp), a fixed grid walking the list.
     pub replace4: vk::Pipeline,
-    pub replace_args: vk::Pipeline,
     /// Edges one invocation per 32-pixel word of edge bits
     /// (glsl/edges4.comp), for widths that are a multiple of 4.
     pub edges4: vk::Pipeline,
@@ -178,7 +176,6 @@ impl Pipelines {
             classify4: vk::Pipeline::null(),
             learn4: vk::Pipeline::null(),
             replace4: vk::Pipeline::null(),
-            replace_args: vk::Pipeline::null(),
             edges4: vk::Pipeline::null(),
             workgroup,
             anneal_workgroup: match anneal_kernel {
@@ -248,7 +245,6 @@ impl Pipelines {
         self.classify4 = self.pipeline(device, shaders::CLASSIFY4, &wg)?;
         self.learn4 = self.pipeline(device, shaders::LEARN4, &wg)?;
         self.replace4 = self.pipeline(device, shaders::REPLACE4, &wg)?;
-        self.replace_args = self.pipeline(device, shaders::REPLACE_ARGS, &wg)?;
         self.edges4 = self.pipeline(device, shaders::EDGES4, &wg)?;
         Ok(())
     }
@@ -302,7 +298,6 @@ impl Pipelines {
                 self.classify4,
                 self.learn4,
                 self.replace4,
-                self.replace_args,
                 self.edges4,
             ] {
                 device.destroy_pipeline(p, None);
@@ -318,7 +313,6 @@ impl Pipelines {
         self.classify4 = vk::Pipeline::null();
         self.learn4 = vk::Pipeline::null();
         self.replace4 = vk::Pipeline::null();
-        self.replace_args = vk::Pipeline::null();
         self.edges4 = vk::Pipeline::null();
         self.layout = vk::PipelineLayout::null();
         self.set_layout = vk::DescriptorSetLayout::null();
