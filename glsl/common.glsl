@@ -30,6 +30,7 @@ layout(push_constant, std430) uniform Push {
     float calibration_a;  // output map sigmoid(a logit(p) + b), FLAG_CALIBRATE
     float calibration_b;
     uint tile_rows;       // tile height of anneal_tiles.comp
+    uint threads;         // CPU threads of a dispatch (workgroup_index), 1 on GPUs
 } pc;
 
 const uint FLAG_CONDITIONAL = 1u;
@@ -146,22 +147,25 @@ uint load_aux(uint p) { return (load_aux4(p >> 2) >> (8u * (p & 3u))) & 0xFFu; }
 const float KNOWN = -1.0;
 
 // The order of a dispatch's workgroups over the frame. llvmpipe (Mesa
-// 22.3) hands each of its threads one equal, contiguous run of a
-// dispatch's workgroups, so where the cost varies by region (the slots in
-// use, replacements) one thread finishes early and waits. The n
-// workgroups are dealt over WG_BANDS bands of the frame instead, like
-// reading a matrix of WG_BANDS rows by columns: workgroup g goes to place
-// i of band j (i = g / WG_BANDS, j = g % WG_BANDS), the first n % WG_BANDS
-// bands one workgroup longer than the others. Any contiguous run of g
-// then covers every band about evenly. A bijection on [0, n); the
-// identity for n <= WG_BANDS.
-const uint WG_BANDS = 16u;
+// 22.3) hands each of its pc.threads threads one equal, contiguous run of
+// a dispatch's workgroups, so where the cost varies by region (the slots
+// in use, replacements) one thread finished early and waited. Chunks of
+// WG_CHUNK workgroups are interleaved instead: thread i's run of chunks
+// goes to chunks i, i + T, i + 2T, … of the frame (T = pc.threads), so
+// every thread covers the whole frame evenly and still walks it in order
+// (one memory stream per buffer). A bijection on the workgroups; chunks
+// past a multiple of T, and the partial last chunk, keep their place, and
+// T = 1 (GPUs) is the identity.
+const uint WG_CHUNK = 4u;
 uint workgroup_index() {
     uint n = gl_NumWorkGroups.x * gl_NumWorkGroups.y;
     uint g = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
-    uint q = n / WG_BANDS;
-    uint j = g % WG_BANDS;
-    return j * q + min(j, n % WG_BANDS) + g / WG_BANDS;
+    uint t = max(pc.threads, 1u);
+    uint chunks = n / WG_CHUNK;
+    uint per = chunks / t; // chunks per thread
+    uint c = g / WG_CHUNK;
+    c = c < per * t ? (c % per) * t + c / per : c;
+    return c * WG_CHUNK + g % WG_CHUNK;
 }
 // Linear pixel index of this invocation (of its quad, word or tile in the
 // shaders that take several pixels); dispatches are 2D only to stay under

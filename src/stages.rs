@@ -52,6 +52,10 @@ pub struct Push {
     pub calibration_b: f32,
     /// Tile height of the tiles annealing kernel (`vk::pipeline::tile_rows`).
     pub tile_rows: u32,
+    /// The CPU threads a CPU device runs a dispatch on, 1 on a GPU: the
+    /// workgroup order interleaves that many runs (glsl/common.glsl
+    /// `workgroup_index`).
+    pub threads: u32,
 }
 
 const FLAG_CONDITIONAL: u32 = 1;
@@ -102,6 +106,7 @@ impl Push {
             calibration_a: params.calibration_a,
             calibration_b: params.calibration_b,
             tile_rows: 0,
+            threads: 1,
         }
     }
 

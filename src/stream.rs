@@ -1225,7 +1225,7 @@ impl Stream {
             }
         };
         let run = self.dispatch(cb);
-        let mut push = Push::new(&self.params, self.width, self.height, plan.mode);
+        let mut push = self.push(plan.mode);
         let buf = |b: Buf| self.bufs[b as usize].buffer;
         let bytes = 4 * self.npix() as u64;
         let (learn_set, _, out_buf) = self.route();
@@ -1302,7 +1302,6 @@ impl Stream {
                 } else {
                     ctx.pipelines.anneal
                 };
-                push.tile_rows = self.tile_rows;
                 let groups = kernel.groups(
                     self.width,
                     self.height,
@@ -1414,11 +1413,20 @@ impl Stream {
         flags: u32,
         slot: usize,
     ) {
-        let mut push = Push::new(&self.params, self.width, self.height, mode);
+        let mut push = self.push(mode);
         push.flags |= FLAG_PENDING | flags;
         let set = self.slots[slot].sets[self.route().0];
         // SAFETY: forwarded from the caller.
         unsafe { run.run(self.ctx.pipelines.classify4, set, &push, 4) };
+    }
+
+    /// The push constants of a frame learning in `mode`, with this
+    /// stream's tile height and the device's thread count.
+    fn push(&self, mode: FrameLearning) -> Push {
+        let mut push = Push::new(&self.params, self.width, self.height, mode);
+        push.tile_rows = self.tile_rows;
+        push.threads = self.ctx.cpu_threads.max(1);
+        push
     }
 
     /// The dispatch recorder for `cb`.

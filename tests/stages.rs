@@ -19,9 +19,9 @@ use riskseg::stream::{slots_in_use, words};
 use riskseg::{AnnealChoice, AnnealKernel, Buf, Criterion, EngineConfig, Learning, Params, Stage};
 
 // (12, 5): width a multiple of 4 (the quad and WIDE paths) with a partial last
-// word of edge bits. (1040, 1000): more workgroups than the 16 bands of
-// glsl/common.glsl `workgroup_index` in every stage's dispatch, not a
-// multiple of 16 (508 of edges4's, 4063 of classify4's).
+// word of edge bits. (1040, 1000): enough workgroups in every stage's
+// dispatch that glsl/common.glsl `workgroup_index` interleaves chunks, with
+// chunks and workgroups left over (508 of edges4's, 4063 of classify4's).
 const SIZES: [(u32, u32); 7] = [
     (1, 1),
     (17, 5),

@@ -16,7 +16,7 @@ pub const BINDINGS: u32 = 12;
 /// a storage-buffer load (docs/performance.md).
 pub const TEXEL_BINDINGS: u32 = 14;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
-pub const PUSH_SIZE: u32 = 92;
+pub const PUSH_SIZE: u32 = 96;
 const _: () = assert!(std::mem::size_of::<crate::stages::Push>() == PUSH_SIZE as usize);
 
 /// Steps and tile width of glsl/anneal_tiles.comp (`STEPS`, `TILE_W`);
