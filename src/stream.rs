@@ -18,8 +18,7 @@ use crate::reference::Model;
 use crate::stages::{Dispatch, Push, Stage, FLAG_PENDING, FLAG_UPDATE_ONLY};
 use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
-use crate::vk::pipeline::tile_rows;
-use crate::vk::pipeline::{BINDINGS, TEXEL_BINDINGS};
+use crate::vk::pipeline::{tile_rows, BINDINGS, TEXEL_BINDINGS};
 
 /// The device buffers of a stream (the bindings of glsl/common.glsl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -283,6 +282,12 @@ struct Slot {
 }
 
 impl Slot {
+    /// Whether the slot has frame and mask buffers of its own (direct
+    /// frames, the slots after the first).
+    fn owns_frame(&self) -> bool {
+        self.frame.buffer != vk::Buffer::null()
+    }
+
     fn empty() -> Self {
         Slot {
             upload: Buffer::empty(),
@@ -484,13 +489,19 @@ impl Stream {
                     Buf::ReplaceCount => "replacement count",
                     Buf::Slots => "slots in use",
                 };
-                let usage = storage;
                 let location = if self.direct && matches!(b, Buf::Frame | Buf::Mask) {
                     MemoryLocation::CpuToGpu
                 } else {
                     MemoryLocation::GpuOnly
                 };
-                let buf = Buffer::new(d, &mut alloc, name, buf_bytes(b, npix, k), usage, location)?;
+                let buf = Buffer::new(
+                    d,
+                    &mut alloc,
+                    name,
+                    buf_bytes(b, npix, k),
+                    storage,
+                    location,
+                )?;
                 self.bufs.push(buf);
             }
             for i in 0..FRAMES_IN_FLIGHT {
@@ -535,8 +546,8 @@ impl Stream {
         for (i, (b, format)) in TEXEL_VIEWS.into_iter().enumerate() {
             self.views[i] = make_view(self.bufs[b as usize].buffer, format)?;
         }
-        for slot in self.slots.iter_mut().skip(1) {
-            if slot.frame.buffer != vk::Buffer::null() {
+        for slot in &mut self.slots {
+            if slot.owns_frame() {
                 for (i, (b, format)) in SLOT_VIEWS.into_iter().enumerate() {
                     let own = if b == Buf::Frame {
                         &slot.frame
@@ -611,7 +622,7 @@ impl Stream {
     fn write_sets(&self, i: usize) {
         let d = &self.ctx.device;
         let slot = &self.slots[i];
-        let own = slot.frame.buffer != vk::Buffer::null();
+        let own = slot.owns_frame();
         let buffer = |b: Buf| match b {
             Buf::Frame if own => slot.frame.buffer,
             Buf::Mask if own => slot.mask.buffer,
@@ -939,19 +950,21 @@ impl Stream {
             input.stride,
         );
         let n = self.npix();
-        // Direct: into the host-visible frame and mask buffers themselves;
-        // else into the upload buffer, frame then mask bits.
-        let (frame, mask) = if self.direct && slot == 0 {
+        // Direct: into the host-visible frame and mask buffers themselves
+        // (the slot's own, or for the first slot `Buf::Frame` and
+        // `Buf::Mask`); else into the slot's upload buffer, frame then mask
+        // bits.
+        let (frame, mask) = if self.slots[slot].owns_frame() {
+            let s = &mut self.slots[slot];
+            let frame = s.frame.mapped_mut().ok_or_else(unmapped)?;
+            let mask = s.mask.mapped_mut().ok_or_else(unmapped)?;
+            (&mut frame[..4 * n], mask)
+        } else if self.direct {
             let (head, tail) = self.bufs.split_at_mut(Buf::Mask as usize);
             let frame = head[Buf::Frame as usize]
                 .mapped_mut()
                 .ok_or_else(unmapped)?;
             let mask = tail[0].mapped_mut().ok_or_else(unmapped)?;
-            (&mut frame[..4 * n], mask)
-        } else if self.direct {
-            let s = &mut self.slots[slot];
-            let frame = s.frame.mapped_mut().ok_or_else(unmapped)?;
-            let mask = s.mask.mapped_mut().ok_or_else(unmapped)?;
             (&mut frame[..4 * n], mask)
         } else {
             self.slots[slot]

@@ -431,16 +431,17 @@ fn measure(
         // Per frame, the wall time from one output to the next.
         let s = &mut streams[0];
         let rgb = |i: usize| FrameInput::rgb(frame(i), width);
+        let fail = |e: riskseg::Error| ctx(e.into());
         let ahead = FRAMES_IN_FLIGHT.min(measured);
         for i in 0..ahead {
-            s.submit_input(&rgb(i)).map_err(|e| ctx(e.into()))?;
+            s.submit_input(&rgb(i)).map_err(fail)?;
         }
         let mut out = vec![0.0f32; npix];
         let mut t0 = Instant::now();
         for i in 0..measured {
-            s.wait(&mut out).map_err(|e| ctx(e.into()))?;
+            s.wait(&mut out).map_err(fail)?;
             if i + ahead < measured {
-                s.submit_input(&rgb(i + ahead)).map_err(|e| ctx(e.into()))?;
+                s.submit_input(&rgb(i + ahead)).map_err(fail)?;
             }
             walls.push(t0.elapsed().as_secs_f64() * 1e3);
             t0 = Instant::now();

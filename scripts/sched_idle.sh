@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# How long lavapipe's worker threads sit idle, and how unevenly its two
+# threads finish a long dispatch (docs/performance.md, "Where the rest of
+# a small frame goes"): runs `riskseg bench` on highway frames and records
+# one second of scheduler switches with `perf record -e sched:sched_switch`
+# (needs perf and permission to trace, e.g. root).
+#
+#   scripts/sched_idle.sh [BIN=target/release/riskseg] [SIZE=320x240]
+#
+# Prints the idle fraction of the two CPUs and, over the pairs of worker
+# runs longer than 0.6 ms that start together (classification at 320x240),
+# the median difference of their end times.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=${1:-target/release/riskseg}
+SIZE=${2:-320x240}
+DATASET=${DATASET:-../shared/data/cdnet-highway}
+OUT=${OUT:-target/perf}
+mkdir -p "$OUT"
+"$BIN" bench "$DATASET" --size "$SIZE" --frames 1700 --warmup 1 --json >/dev/null 2>&1 &
+bench=$!
+sleep 9 # frames loaded, measured pass running
+perf record -a -e sched:sched_switch -o "$OUT/sched.data" sleep 1 >/dev/null 2>&1
+wait "$bench"
+perf script -i "$OUT/sched.data" -F cpu,time,event,trace 2>/dev/null | python3 -c '
+import collections, re, statistics, sys
+pat = re.compile(r"\[(\d+)\]\s+([\d.]+): sched:sched_switch: .*prev_pid=(\d+) .*next_pid=(\d+)")
+runs, cur, t0, t1 = collections.defaultdict(list), {}, None, None
+for line in sys.stdin:
+    m = pat.match(line)
+    if not m:
+        continue
+    cpu, t, prev, nxt = int(m[1]), float(m[2]), int(m[3]), int(m[4])
+    t0 = t if t0 is None else t0
+    t1 = t
+    if cpu in cur:
+        start, tid = cur[cpu]
+        runs[tid].append((start, t))
+    cur[cpu] = (t, nxt)
+busy = collections.Counter({tid: sum(b - a for a, b in iv) for tid, iv in runs.items()})
+workers = [tid for tid, _ in busy.most_common(3) if tid != 0][:2]
+long_runs = [[iv for iv in runs[w] if iv[1] - iv[0] > 0.0006] for w in workers]
+skews = [abs(a[1] - b[1]) for a in long_runs[0] for b in long_runs[1] if abs(a[0] - b[0]) < 0.0003]
+cpus = len({c for c in cur})
+print(f"idle fraction {busy[0] / (cpus * (t1 - t0)):.3f} over {t1 - t0:.2f} s")
+if skews:
+    print(f"{len(skews)} long dispatches, median end skew {statistics.median(skews) * 1e6:.0f} us")
+'
