@@ -25,6 +25,8 @@
 // would do) keep the unrolled body at a third of the 12 rows that mod-3
 // state slots would need: the kernel is bound by fetching its own
 // instructions as much as by arithmetic.
+//
+// Variants: INT64 (build.rs): the output stores as 64-bit pairs.
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD // dst as vec4[] (the WIDE stores); scalar stores address one component
 #include "common.glsl"
@@ -225,8 +227,8 @@ void main() {
                 if (WIDE) {                                                    \
                     [[unroll]] for (int q = STEPS / 4; q < (STEPS + TILE_W) / 4; ++q) { \
                         if (((ins >> uint(4 * q)) & 1u) != 0u) {               \
-                            dst4[uint((yo * w + x0) >> 2) + uint(q)] =         \
-                                vec4(o[4 * q], o[4 * q + 1], o[4 * q + 2], o[4 * q + 3]); \
+                            store_dst4(uint((yo * w + x0) >> 2) + uint(q),     \
+                                vec4(o[4 * q], o[4 * q + 1], o[4 * q + 2], o[4 * q + 3])); \
                         }                                                      \
                     }                                                          \
                 } else {                                                       \

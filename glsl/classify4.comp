@@ -7,6 +7,8 @@
 // (eq. 9, src/reference/learn.rs), deferred to here so that the model is
 // read once for both: learn4.comp and replace4.comp leave it to this pass
 // for every pixel not marked AUX_SKIP, and src is that frame's final p(b).
+//
+// Variants: INT64 (build.rs): the weight and p(b|v) stores as 64-bit pairs.
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
@@ -53,7 +55,7 @@ void main() {
             w[c] = learns[c] && occ ? wc : w0[c];
         }
         if (pending) {
-            weights4[model_index4(i, q)] = w;
+            store_weights4(model_index4(i, q), w);
         }
         // Branch-free (selects, not ifs): on lavapipe an if costs mask
         // bookkeeping on every value it assigns.
@@ -72,7 +74,7 @@ void main() {
     if ((pc.flags & FLAG_UPDATE_ONLY) != 0u) {
         return;
     }
-    stat4[q] = num / (den + pc.novelty);
+    store_stat4(q, num / (den + pc.novelty));
     uint packed = 0u;
     [[unroll]] for (int c = 0; c < 4; ++c) {
         uint a = 0u;

@@ -2,6 +2,9 @@
 // shader is in src/reference/; buffer layouts are documented there and in
 // docs/algorithm.md.
 #extension GL_EXT_shader_8bit_storage : require
+#ifdef INT64
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#endif
 
 layout(local_size_x_id = 0) in;
 
@@ -30,7 +33,6 @@ layout(push_constant, std430) uniform Push {
     float calibration_a;  // output map sigmoid(a logit(p) + b), FLAG_CALIBRATE
     float calibration_b;
     uint tile_rows;       // tile height of anneal_tiles.comp
-    uint threads;         // CPU threads of a dispatch (workgroup_index), 1 on GPUs
 } pc;
 
 const uint FLAG_CONDITIONAL = 1u;
@@ -65,6 +67,27 @@ layout(std430, set = 0, binding = 2) buffer Weights { vec4 weights4[]; };
 layout(std430, set = 0, binding = 4) buffer Stat { vec4 stat4[]; };
 layout(std430, set = 0, binding = 6) buffer Dst { vec4 dst4[]; };
 layout(std430, set = 0, binding = 7) buffer Aux { uint aux4[]; }; // 4 aux bytes
+// Four-value stores. On lavapipe a storage-buffer store is a loop over the
+// SIMD lanes storing each component with its own bounds check, so a vec4
+// store is four scalar stores per lane; the INT64 variant of a shader
+// (build.rs, on devices with shaderInt64) stores the same bytes as two
+// 64-bit components, through 64-bit views of the same bindings.
+#ifdef INT64
+layout(std430, set = 0, binding = 2) buffer Weights64 { u64vec2 weights64[]; };
+layout(std430, set = 0, binding = 4) buffer Stat64 { u64vec2 stat64[]; };
+layout(std430, set = 0, binding = 6) buffer Dst64 { u64vec2 dst64[]; };
+u64vec2 pairs(vec4 v) {
+    uvec4 u = floatBitsToUint(v); // little-endian: x is the low word
+    return u64vec2(uint64_t(u.x) | (uint64_t(u.y) << 32), uint64_t(u.z) | (uint64_t(u.w) << 32));
+}
+void store_weights4(int i, vec4 v) { weights64[i] = pairs(v); }
+void store_stat4(uint i, vec4 v) { stat64[i] = pairs(v); }
+void store_dst4(uint i, vec4 v) { dst64[i] = pairs(v); }
+#else
+void store_weights4(int i, vec4 v) { weights4[i] = v; }
+void store_stat4(uint i, vec4 v) { stat4[i] = v; }
+void store_dst4(uint i, vec4 v) { dst4[i] = v; }
+#endif
 #else
 layout(std430, set = 0, binding = 2) buffer Weights { float weights[]; };
 layout(std430, set = 0, binding = 4) buffer Stat { float stat[]; };
@@ -147,25 +170,21 @@ uint load_aux(uint p) { return (load_aux4(p >> 2) >> (8u * (p & 3u))) & 0xFFu; }
 const float KNOWN = -1.0;
 
 // The order of a dispatch's workgroups over the frame. llvmpipe (Mesa
-// 22.3) hands each of its pc.threads threads one equal, contiguous run of
-// a dispatch's workgroups, so where the cost varies by region (the slots
-// in use, replacements) one thread finished early and waited. Chunks of
-// WG_CHUNK workgroups are interleaved instead: thread i's run of chunks
-// goes to chunks i, i + T, i + 2T, … of the frame (T = pc.threads), so
-// every thread covers the whole frame evenly and still walks it in order
-// (one memory stream per buffer). A bijection on the workgroups; chunks
-// past a multiple of T, and the partial last chunk, keep their place, and
-// T = 1 (GPUs) is the identity.
-const uint WG_CHUNK = 4u;
+// 22.3) hands each of its T threads one equal, contiguous run of a
+// dispatch's workgroups (x fastest, then y, then z), so where the cost
+// varies by region (the slots in use, replacements) one thread finished
+// early and waited. On a CPU device the host dispatches X × Y × T groups
+// (src/vk/command.rs `dispatch_size`): thread z's run is the slab
+// gl_WorkGroupID.z = z, and its Y rows of X workgroups go to chunks z,
+// z + T, z + 2T, … of the frame, so every thread covers the whole frame
+// evenly and still walks it in order (one memory stream per buffer). A
+// bijection onto [0, X·Y·T); groups past the work return. GPUs get T = 1
+// (the identity). No division: llvmpipe runs a vector integer division
+// as one scalar division per lane, which cost the lightest pass (learning)
+// 25 % when the order was computed from a linear index.
 uint workgroup_index() {
-    uint n = gl_NumWorkGroups.x * gl_NumWorkGroups.y;
-    uint g = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
-    uint t = max(pc.threads, 1u);
-    uint chunks = n / WG_CHUNK;
-    uint per = chunks / t; // chunks per thread
-    uint c = g / WG_CHUNK;
-    c = c < per * t ? (c % per) * t + c / per : c;
-    return c * WG_CHUNK + g % WG_CHUNK;
+    return (gl_WorkGroupID.y * gl_NumWorkGroups.z + gl_WorkGroupID.z) * gl_NumWorkGroups.x
+        + gl_WorkGroupID.x;
 }
 // Linear pixel index of this invocation (of its quad, word or tile in the
 // shaders that take several pixels); dispatches are 2D only to stay under

@@ -12,6 +12,8 @@
 // src/stream.rs `Stream::pending`). On lavapipe both sides of an if run,
 // so the victim search and the replacement stores cost every quad when
 // done here (docs/performance.md).
+//
+// Variants: INT64 (build.rs): the output store as 64-bit pairs.
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
@@ -42,7 +44,7 @@ void main() {
             po[c] = KNOWN;
         }
     }
-    dst4[q] = po;
+    store_dst4(q, po);
 
     uint replaces = 0u;
     uint skip = 0u;

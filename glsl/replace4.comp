@@ -85,7 +85,7 @@ void replace_quad(uint q) {
 // A fixed grid walks the list (grid-stride), its length known only on the
 // device: no dispatch sized from it, so no pass to size one.
 void main() {
-    uint stride = gl_NumWorkGroups.x * gl_NumWorkGroups.y * gl_WorkGroupSize.x;
+    uint stride = gl_NumWorkGroups.x * gl_NumWorkGroups.y * gl_NumWorkGroups.z * gl_WorkGroupSize.x;
     for (uint item = pixel_index(); item < replace_count; item += stride) {
         replace_quad(replace_list[item]);
     }

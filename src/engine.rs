@@ -63,6 +63,9 @@ pub struct EngineConfig {
     /// Which annealing kernel; `Auto` picks by device type (or by
     /// `RISKSEG_ANNEAL=tiles|rows`).
     pub anneal: AnnealChoice,
+    /// Never use the 64-bit-store shader variants, even where the device
+    /// has `shaderInt64` (same results; for comparison and tests).
+    pub disable_int64: bool,
 }
 
 /// The annealing kernel an engine uses (both compute the same function;
@@ -105,6 +108,8 @@ pub(crate) struct Context {
     pub timestamps: bool,
     pub timestamp_mask: u64,
     pub use_subgroup: bool,
+    /// The INT64 shader variants are in use (`EngineConfig::disable_int64`).
+    pub int64: bool,
     /// A CPU device (lavapipe), whose device memory is host memory: streams
     /// write frames into and read outputs from their device buffers
     /// directly, without copies (src/stream.rs `Stream::direct`).
@@ -300,7 +305,9 @@ impl Engine {
         let use_subgroup = caps.subgroup_shuffle
             && !disable_subgroups
             && matches!(kernel, AnnealKernel::Rows { .. });
-        let pipelines = match Pipelines::new(&device, workgroup, sg, kernel, use_subgroup) {
+        // A caller's device may not have shaderInt64 enabled: only ours.
+        let int64 = caps.shader_int64 && owns_device && !config.disable_int64;
+        let pipelines = match Pipelines::new(&device, workgroup, sg, kernel, use_subgroup, int64) {
             Ok(p) => p,
             Err(e) => {
                 drop(allocator);
@@ -347,6 +354,7 @@ impl Engine {
                 (1u64 << bits) - 1
             },
             use_subgroup,
+            int64,
             host_memory,
             cpu_threads,
             owns_device,
@@ -371,6 +379,13 @@ impl Engine {
     /// The device this engine runs on.
     pub fn device_info(&self) -> &DeviceInfo {
         &self.ctx.info
+    }
+
+    /// Whether the quad shaders and the tiles kernel use their INT64
+    /// variants (64-bit stores; the device has `shaderInt64`, riskseg
+    /// created the device, and `EngineConfig::disable_int64` is off).
+    pub fn uses_int64(&self) -> bool {
+        self.ctx.int64
     }
 
     /// Whether the annealing stage uses subgroup shuffles.
@@ -472,6 +487,7 @@ impl std::fmt::Debug for Engine {
         f.debug_struct("Engine")
             .field("device", &self.ctx.info.name)
             .field("subgroups", &self.ctx.use_subgroup)
+            .field("int64", &self.ctx.int64)
             .field("validation", &self.validation())
             .finish_non_exhaustive()
     }

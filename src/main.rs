@@ -215,7 +215,7 @@ fn main() -> ExitCode {
     }
 }
 
-/// `--device`, `--no-subgroups` and `--anneal`, shared by `run` and `bench`.
+/// `--device`, `--no-subgroups`, `--no-int64` and `--anneal`, shared by `run` and `bench`.
 #[derive(Args)]
 struct EngineArgs {
     /// Device index or part of its name (see `riskseg devices`).
@@ -224,6 +224,9 @@ struct EngineArgs {
     /// Never use subgroup operations (the portable annealing path).
     #[arg(long)]
     no_subgroups: bool,
+    /// Never use the 64-bit-store shader variants (same results).
+    #[arg(long)]
+    no_int64: bool,
     /// Annealing kernel: auto (tiles on CPU devices, rows on GPUs), tiles or rows.
     #[arg(long, value_enum, default_value_t = AnnealArg::Auto)]
     anneal: AnnealArg,
@@ -234,6 +237,7 @@ impl From<EngineArgs> for cli::run::EngineOptions {
         cli::run::EngineOptions {
             device: a.device,
             no_subgroups: a.no_subgroups,
+            no_int64: a.no_int64,
             anneal: a.anneal.into(),
         }
     }

@@ -5,7 +5,7 @@ use ash::vk;
 
 use crate::params::{Criterion, Params};
 use crate::reference::learn::FrameLearning;
-use crate::vk::command::dispatch_size;
+use crate::vk::command::{dispatch_size, WG_CHUNK};
 
 /// The four stages, in pipeline order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -52,10 +52,6 @@ pub struct Push {
     pub calibration_b: f32,
     /// Tile height of the tiles annealing kernel (`vk::pipeline::tile_rows`).
     pub tile_rows: u32,
-    /// The CPU threads a CPU device runs a dispatch on, 1 on a GPU: the
-    /// workgroup order interleaves that many runs (glsl/common.glsl
-    /// `workgroup_index`).
-    pub threads: u32,
 }
 
 const FLAG_CONDITIONAL: u32 = 1;
@@ -106,7 +102,6 @@ impl Push {
             calibration_a: params.calibration_a,
             calibration_b: params.calibration_b,
             tile_rows: 0,
-            threads: 1,
         }
     }
 
@@ -127,7 +122,9 @@ pub(crate) struct Dispatch<'a> {
     pub cb: vk::CommandBuffer,
     pub layout: vk::PipelineLayout,
     pub workgroup: u32,
-    pub max_groups_x: u32,
+    /// The CPU threads a dispatch runs on, 1 on a GPU (`dispatch_size`).
+    pub threads: u32,
+    pub max_groups: [u32; 3],
 }
 
 impl Dispatch<'_> {
@@ -145,7 +142,13 @@ impl Dispatch<'_> {
         per_invocation: u32,
     ) {
         let items = push.npix.div_ceil(per_invocation);
-        let groups = dispatch_size(items, self.workgroup, self.max_groups_x);
+        let groups = dispatch_size(
+            items,
+            self.workgroup,
+            self.threads,
+            WG_CHUNK,
+            self.max_groups,
+        );
         // SAFETY: forwarded from the caller.
         unsafe { self.run_groups(pipeline, set, push, groups) }
     }

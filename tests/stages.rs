@@ -20,8 +20,9 @@ use riskseg::{AnnealChoice, AnnealKernel, Buf, Criterion, EngineConfig, Learning
 
 // (12, 5): width a multiple of 4 (the quad and WIDE paths) with a partial last
 // word of edge bits. (1040, 1000): enough workgroups in every stage's
-// dispatch that glsl/common.glsl `workgroup_index` interleaves chunks, with
-// chunks and workgroups left over (508 of edges4's, 4063 of classify4's).
+// dispatch that `vk::command::dispatch_size` interleaves chunks over the
+// threads, with a partial last row of chunks (4063 of classify4's
+// workgroups in 2 × 508 rows of 4 on two threads).
 const SIZES: [(u32, u32); 7] = [
     (1, 1),
     (17, 5),
@@ -189,48 +190,53 @@ fn edges_match_reference() {
 #[test]
 fn classify_matches_reference() {
     let mut rng = Rng::new(seed("classify_matches_reference"));
-    let engine = common::engine();
-    for (w, h) in SIZES {
-        let params = random_params(&mut rng);
-        let mut s = engine.create_stream(w, h, &params).unwrap();
-        let frame = blocky_frame(&mut rng, w, h);
-        let model = random_model(&mut rng, &frame, params.k as usize);
-        s.write_buffer(Buf::Frame, &to_bytes_u32(&frame)).unwrap();
-        s.set_model(&model).unwrap();
-        s.fill_buffer(Buf::Stat, POISON).unwrap();
-        s.fill_buffer(Buf::Aux, POISON).unwrap();
-        s.run_stages(&[Stage::Classify]).unwrap();
-        let n = (w * h) as usize;
-        let stat = f32s(&s.read_buffer(Buf::Stat).unwrap())[..n].to_vec();
-        let aux = s.read_buffer(Buf::Aux).unwrap()[..n].to_vec();
-        let (want_stat, want_aux) = bnn::classify(&frame, &model, &params);
-        assert_close(&format!("{w}x{h} p(b|v)"), &stat, &want_stat, TOL);
-        assert_eq!(aux, want_aux, "{w}x{h}: aux bytes differ");
-        // The random inputs exercise both active and inactive nets.
-        if n > 10_000 {
-            let active = want_aux
-                .iter()
-                .filter(|a| **a & reference::AUX_ACTIVE != 0)
-                .count();
-            assert!(active > 0 && active < n, "{w}x{h}: {active} of {n} active");
+    // With and without the INT64 variants (64-bit stores), where the
+    // device has them.
+    for engine in common::int64_engines() {
+        for (w, h) in SIZES {
+            let params = random_params(&mut rng);
+            let mut s = engine.create_stream(w, h, &params).unwrap();
+            let frame = blocky_frame(&mut rng, w, h);
+            let model = random_model(&mut rng, &frame, params.k as usize);
+            s.write_buffer(Buf::Frame, &to_bytes_u32(&frame)).unwrap();
+            s.set_model(&model).unwrap();
+            s.fill_buffer(Buf::Stat, POISON).unwrap();
+            s.fill_buffer(Buf::Aux, POISON).unwrap();
+            s.run_stages(&[Stage::Classify]).unwrap();
+            let n = (w * h) as usize;
+            let stat = f32s(&s.read_buffer(Buf::Stat).unwrap())[..n].to_vec();
+            let aux = s.read_buffer(Buf::Aux).unwrap()[..n].to_vec();
+            let (want_stat, want_aux) = bnn::classify(&frame, &model, &params);
+            assert_close(&format!("{w}x{h} p(b|v)"), &stat, &want_stat, TOL);
+            assert_eq!(aux, want_aux, "{w}x{h}: aux bytes differ");
+            // The random inputs exercise both active and inactive nets.
+            if n > 10_000 {
+                let active = want_aux
+                    .iter()
+                    .filter(|a| **a & reference::AUX_ACTIVE != 0)
+                    .count();
+                assert!(active > 0 && active < n, "{w}x{h}: {active} of {n} active");
+            }
+            // The model is read, never written.
+            assert_eq!(
+                s.model().unwrap(),
+                model,
+                "{w}x{h}: classification changed the model"
+            );
         }
-        // The model is read, never written.
-        assert_eq!(
-            s.model().unwrap(),
-            model,
-            "{w}x{h}: classification changed the model"
-        );
+        common::assert_no_validation_errors(&engine);
     }
-    common::assert_no_validation_errors(&engine);
 }
 
-fn check_anneal(anneal: AnnealChoice, disable_subgroups: bool, name: &str) {
+fn check_anneal(anneal: AnnealChoice, disable_subgroups: bool, disable_int64: bool, name: &str) {
     let mut rng = Rng::new(seed(name));
     let engine = common::engine_config(EngineConfig {
         anneal,
         disable_subgroups,
+        disable_int64,
         ..EngineConfig::default()
     });
+    common::assert_int64(&engine, !disable_int64);
     let rows = matches!(engine.anneal_kernel(), AnnealKernel::Rows { .. });
     assert_eq!(rows, anneal == AnnealChoice::Rows);
     assert_eq!(
@@ -284,7 +290,18 @@ fn anneal_matches_reference_tiles_kernel() {
     check_anneal(
         AnnealChoice::Tiles,
         false,
+        false,
         "anneal_matches_reference_tiles_kernel",
+    );
+}
+
+#[test]
+fn anneal_matches_reference_tiles_kernel_without_int64() {
+    check_anneal(
+        AnnealChoice::Tiles,
+        false,
+        true,
+        "anneal_matches_reference_tiles_kernel_without_int64",
     );
 }
 
@@ -292,6 +309,7 @@ fn anneal_matches_reference_tiles_kernel() {
 fn anneal_matches_reference_rows_subgroup_kernel() {
     check_anneal(
         AnnealChoice::Rows,
+        false,
         false,
         "anneal_matches_reference_subgroup_path",
     );
@@ -302,6 +320,7 @@ fn anneal_matches_reference_rows_portable_kernel() {
     check_anneal(
         AnnealChoice::Rows,
         true,
+        false,
         "anneal_matches_reference_portable_path",
     );
 }
@@ -309,83 +328,86 @@ fn anneal_matches_reference_rows_portable_kernel() {
 #[test]
 fn learn_matches_reference() {
     let mut rng = Rng::new(seed("learn_matches_reference"));
-    let engine = common::engine();
-    for (w, h) in SIZES {
-        for frame_index in [0u64, 50] {
-            let params = Params {
-                bootstrap_frames: 20,
-                ..random_params(&mut rng)
-            };
-            let mut s = engine.create_stream(w, h, &params).unwrap();
-            s.set_frame_index(frame_index);
-            let n = (w * h) as usize;
-            let frame = blocky_frame(&mut rng, w, h);
-            let mut model = random_model(&mut rng, &frame, params.k as usize);
-            let (_, mut aux) = bnn::classify(&frame, &model, &params);
-            // Scramble some aux bytes: inactive nets with a winner, no winner.
-            for a in aux.iter_mut() {
-                match rng.below(4) {
-                    0 => *a &= !reference::AUX_ACTIVE,
-                    1 => *a = 0,
-                    _ => {}
+    // With and without the INT64 variants (64-bit stores), where the
+    // device has them.
+    for engine in common::int64_engines() {
+        for (w, h) in SIZES {
+            for frame_index in [0u64, 50] {
+                let params = Params {
+                    bootstrap_frames: 20,
+                    ..random_params(&mut rng)
+                };
+                let mut s = engine.create_stream(w, h, &params).unwrap();
+                s.set_frame_index(frame_index);
+                let n = (w * h) as usize;
+                let frame = blocky_frame(&mut rng, w, h);
+                let mut model = random_model(&mut rng, &frame, params.k as usize);
+                let (_, mut aux) = bnn::classify(&frame, &model, &params);
+                // Scramble some aux bytes: inactive nets with a winner, no winner.
+                for a in aux.iter_mut() {
+                    match rng.below(4) {
+                        0 => *a &= !reference::AUX_ACTIVE,
+                        1 => *a = 0,
+                        _ => {}
+                    }
                 }
-            }
-            let pb: Vec<f32> = (0..n).map(|_| rng.unit()).collect();
-            s.write_buffer(Buf::Frame, &to_bytes_u32(&frame)).unwrap();
-            s.set_model(&model).unwrap();
-            s.write_buffer(Buf::Aux, &aux).unwrap();
-            s.write_buffer(s.final_state(), &to_bytes_f32(&pb)).unwrap();
-            let known: Vec<u32> = (0..n.div_ceil(32))
-                .map(|_| (rng.next_u64() & rng.next_u64()) as u32)
-                .collect();
-            s.write_buffer(Buf::Mask, &to_bytes_u32(&known)).unwrap();
-            s.fill_buffer(s.output_buffer(), POISON).unwrap();
-            s.run_stages(&[Stage::Learn]).unwrap();
-            let got = s.model().unwrap();
-            let out = f32s(&s.read_buffer(s.output_buffer()).unwrap())[..n].to_vec();
-            let mode = learn::FrameLearning::for_frame(&params, frame_index);
-            let before = model.clone();
-            let want_out = learn::learn(&frame, &pb, &aux, &known, &mut model, &params, mode);
-            if params.calibrates() {
-                // log and exp of the calibration map: within TOL.
-                assert_close(&format!("{w}x{h}: calibrated output"), &out, &want_out, TOL);
-            } else {
-                assert_eq!(
-                    out, want_out,
-                    "{w}x{h}: output p(obstacle) = 1 - p(b), KNOWN where masked"
-                );
-            }
-            // Known pixels keep their model exactly.
-            for p in (0..n).filter(|&p| edges::is_edge(&known, p)) {
-                for i in 0..params.k as usize {
-                    let j = i * n + p;
-                    assert_eq!(got.protos[j], before.protos[j]);
-                    assert_eq!(got.weights[j].to_bits(), before.weights[j].to_bits());
+                let pb: Vec<f32> = (0..n).map(|_| rng.unit()).collect();
+                s.write_buffer(Buf::Frame, &to_bytes_u32(&frame)).unwrap();
+                s.set_model(&model).unwrap();
+                s.write_buffer(Buf::Aux, &aux).unwrap();
+                s.write_buffer(s.final_state(), &to_bytes_f32(&pb)).unwrap();
+                let known: Vec<u32> = (0..n.div_ceil(32))
+                    .map(|_| (rng.next_u64() & rng.next_u64()) as u32)
+                    .collect();
+                s.write_buffer(Buf::Mask, &to_bytes_u32(&known)).unwrap();
+                s.fill_buffer(s.output_buffer(), POISON).unwrap();
+                s.run_stages(&[Stage::Learn]).unwrap();
+                let got = s.model().unwrap();
+                let out = f32s(&s.read_buffer(s.output_buffer()).unwrap())[..n].to_vec();
+                let mode = learn::FrameLearning::for_frame(&params, frame_index);
+                let before = model.clone();
+                let want_out = learn::learn(&frame, &pb, &aux, &known, &mut model, &params, mode);
+                if params.calibrates() {
+                    // log and exp of the calibration map: within TOL.
+                    assert_close(&format!("{w}x{h}: calibrated output"), &out, &want_out, TOL);
+                } else {
+                    assert_eq!(
+                        out, want_out,
+                        "{w}x{h}: output p(obstacle) = 1 - p(b), KNOWN where masked"
+                    );
                 }
-            }
-            assert_eq!(
-                got.protos, model.protos,
-                "{w}x{h} frame {frame_index}: prototypes differ"
-            );
-            for (i, (g, r)) in got.weights.iter().zip(&model.weights).enumerate() {
+                // Known pixels keep their model exactly.
+                for p in (0..n).filter(|&p| edges::is_edge(&known, p)) {
+                    for i in 0..params.k as usize {
+                        let j = i * n + p;
+                        assert_eq!(got.protos[j], before.protos[j]);
+                        assert_eq!(got.weights[j].to_bits(), before.weights[j].to_bits());
+                    }
+                }
                 assert_eq!(
-                    g.to_bits(),
-                    r.to_bits(),
-                    "{w}x{h} frame {frame_index}: weight {i}: GPU {g} vs reference {r}"
+                    got.protos, model.protos,
+                    "{w}x{h} frame {frame_index}: prototypes differ"
                 );
-            }
-            if n % 4 == 0 {
-                // The quad path keeps the slots in use.
-                let slots = s.read_buffer(Buf::Slots).unwrap();
-                assert_eq!(
-                    slots[..n],
-                    slots_in_use(&model)[..n],
-                    "{w}x{h} frame {frame_index}: slots in use"
-                );
+                for (i, (g, r)) in got.weights.iter().zip(&model.weights).enumerate() {
+                    assert_eq!(
+                        g.to_bits(),
+                        r.to_bits(),
+                        "{w}x{h} frame {frame_index}: weight {i}: GPU {g} vs reference {r}"
+                    );
+                }
+                if n % 4 == 0 {
+                    // The quad path keeps the slots in use.
+                    let slots = s.read_buffer(Buf::Slots).unwrap();
+                    assert_eq!(
+                        slots[..n],
+                        slots_in_use(&model)[..n],
+                        "{w}x{h} frame {frame_index}: slots in use"
+                    );
+                }
             }
         }
+        common::assert_no_validation_errors(&engine);
     }
-    common::assert_no_validation_errors(&engine);
 }
 
 #[test]

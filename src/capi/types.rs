@@ -301,6 +301,7 @@ impl riskseg_engine_config {
             sync_validation: self.sync_validation != 0,
             disable_subgroups: self.disable_subgroups != 0,
             anneal: Default::default(),
+            disable_int64: false,
         })
     }
 }

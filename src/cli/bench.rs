@@ -616,9 +616,10 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
         println!("{}", serde_json::Value::Array(all));
     } else {
         println!(
-            "riskseg bench on {device} ({}subgroups, {} annealing kernel), k={}, k_max={}, \
-             frames: {input}; GPU ms are per-frame medians, fps end to end (all streams)",
+            "riskseg bench on {device} ({}subgroups, {}64-bit stores, {} annealing kernel), k={}, \
+             k_max={}, frames: {input}; GPU ms are per-frame medians, fps end to end (all streams)",
             if engine.uses_subgroups() { "" } else { "no " },
+            if engine.uses_int64() { "" } else { "no " },
             kernel_name(engine.anneal_kernel()),
             params.k,
             params.k_max

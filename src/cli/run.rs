@@ -66,13 +66,15 @@ pub struct RunOptions {
 
 /// `--device N|NAME`.
 /// The engine choices `run` and `bench` share (`--device`,
-/// `--no-subgroups`, `--anneal`).
+/// `--no-subgroups`, `--no-int64`, `--anneal`).
 #[derive(Clone, Debug, Default)]
 pub struct EngineOptions {
     /// `N` or part of a device name.
     pub device: Option<String>,
     /// Never use subgroup operations.
     pub no_subgroups: bool,
+    /// Never use the 64-bit-store shader variants.
+    pub no_int64: bool,
     /// Which annealing kernel.
     pub anneal: riskseg::AnnealChoice,
 }
@@ -87,6 +89,7 @@ impl EngineOptions {
             sync_validation: validation,
             disable_subgroups: self.no_subgroups,
             anneal: self.anneal,
+            disable_int64: self.no_int64,
         }
     }
 }
@@ -339,6 +342,7 @@ fn camera_summary(
             "subgroup_size": info.subgroup_size,
             "subgroup_ops": info.subgroup_ops,
             "uses_subgroups": engine.uses_subgroups(),
+            "uses_int64": engine.uses_int64(),
             "validation": engine.validation(),
         },
         "frame_size": {"width": cam.width, "height": cam.height},

@@ -138,13 +138,84 @@ impl Sync2 {
     }
 }
 
+/// Workgroups a CPU thread takes in a row of a dispatch (`dispatch_size`):
+/// enough for long memory runs, few enough that the threads end together.
+pub const WG_CHUNK: u32 = 4;
+
 /// Workgroup counts covering `items` invocations with `workgroup`-sized
-/// groups, folded into y when x would exceed the device limit.
-pub fn dispatch_size(items: u32, workgroup: u32, max_x: u32) -> [u32; 3] {
-    let groups = items.div_ceil(workgroup).max(1);
-    if groups <= max_x {
-        [groups, 1, 1]
+/// groups, as X × Y × T for a device that runs a dispatch on `threads` CPU
+/// threads (1 for a GPU), within the device's `max` counts; the shaders
+/// number the groups `(y·T + z)·X + x` (glsl/common.glsl
+/// `workgroup_index`) and return past the work.
+///
+/// llvmpipe gives thread z the slab of groups with that z; its rows of X
+/// groups (`chunk`, fewer for a small dispatch) are chunks z, z + T, … of
+/// the frame. A GPU gets T = 1 and X as large as the limit allows (the
+/// identity order, folded into y). The caller keeps the total within
+/// `max[0]·max[1]` (`Stream::new`).
+pub fn dispatch_size(
+    items: u32,
+    workgroup: u32,
+    threads: u32,
+    chunk: u32,
+    max: [u32; 3],
+) -> [u32; 3] {
+    let groups = u64::from(items.div_ceil(workgroup.max(1)).max(1));
+    let t = u64::from(threads.clamp(1, max[2].max(1)));
+    let (max_x, max_y) = (u64::from(max[0].max(1)), u64::from(max[1].max(1)));
+    let mut x = if t == 1 {
+        groups.min(max_x)
     } else {
-        [max_x, groups.div_ceil(max_x), 1]
+        u64::from(chunk.max(1)).min(groups.div_ceil(t))
+    };
+    if groups.div_ceil(x * t) > max_y {
+        x = groups.div_ceil(t * max_y).min(max_x);
+    }
+    let y = groups.div_ceil(x * t).min(max_y);
+    // All three fit in u32: x <= max_x, y <= max_y, t <= max[2].
+    [x as u32, y as u32, t as u32]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The groups' numbering `(y·T + z)·X + x` covers every group of the
+    /// work once, each thread's slab (llvmpipe's run for that thread)
+    /// spreads over the whole frame, and the slabs differ by at most one
+    /// chunk of real work.
+    #[test]
+    fn dispatch_size_interleaves_chunks_over_threads() {
+        let max = [65_535, 65_535, 65_535];
+        for threads in [1, 2, 3, 16] {
+            for items in [1u32, 63, 64, 65, 256, 1_000, 19_200, 518_400, 8_294_400] {
+                let groups = items.div_ceil(64);
+                let [x, y, z] = dispatch_size(items, 64, threads, WG_CHUNK, max);
+                assert_eq!(z, threads, "{items} items, {threads} threads");
+                assert!(u64::from(x) * u64::from(y) * u64::from(z) >= u64::from(groups));
+                if threads == 1 {
+                    assert_eq!(x, groups.min(max[0]));
+                    continue;
+                }
+                assert!((1..=WG_CHUNK).contains(&x));
+                let real: Vec<u32> = (0..z)
+                    .map(|zz| {
+                        (0..y)
+                            .flat_map(|yy| (0..x).map(move |xx| (yy * z + zz) * x + xx))
+                            .filter(|&g| g < groups)
+                            .count() as u32
+                    })
+                    .collect();
+                assert_eq!(real.iter().sum::<u32>(), groups);
+                let (lo, hi) = (real.iter().min().unwrap(), real.iter().max().unwrap());
+                assert!(hi - lo <= x, "{items} items, {threads} threads: {real:?}");
+                // Too many rows for the limit widen the chunks instead.
+                let [x2, y2, _] = dispatch_size(items, 1, threads, WG_CHUNK, [65_535, 100, 65_535]);
+                assert!(
+                    y2 <= 100
+                        && u64::from(x2) * u64::from(y2) * u64::from(threads) >= u64::from(items)
+                );
+            }
+        }
     }
 }

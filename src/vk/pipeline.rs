@@ -16,7 +16,7 @@ pub const BINDINGS: u32 = 12;
 /// a storage-buffer load (docs/performance.md).
 pub const TEXEL_BINDINGS: u32 = 14;
 /// Size of the push-constant block (glsl/common.glsl `Push`).
-pub const PUSH_SIZE: u32 = 96;
+pub const PUSH_SIZE: u32 = 92;
 const _: () = assert!(std::mem::size_of::<crate::stages::Push>() == PUSH_SIZE as usize);
 
 /// Steps and tile width of glsl/anneal_tiles.comp (`STEPS`, `TILE_W`);
@@ -87,20 +87,24 @@ impl AnnealKernel {
 
     /// Workgroups covering a `width` × `height` image; `tile_rows` is the
     /// tiles kernel's tile height ([`tile_rows`]), `workgroup` the kernel's
-    /// workgroup size (`Pipelines::anneal_workgroup`), `max_groups_x` the
-    /// device's.
+    /// workgroup size (`Pipelines::anneal_workgroup`), `max_groups` the
+    /// device's. Tiles are not interleaved over a CPU device's threads
+    /// (`dispatch_size` with one thread: each thread walks one contiguous
+    /// half): every tile costs the same, and at 1920×1080 the contiguous
+    /// halves were faster than chunks of 4 or single workgroups dealt
+    /// alternately (docs/performance.md).
     pub fn groups(
         &self,
         width: u32,
         height: u32,
         tile_rows: u32,
         workgroup: u32,
-        max_groups_x: u32,
+        max_groups: [u32; 3],
     ) -> [u32; 3] {
         match *self {
             AnnealKernel::Tiles => {
                 let tiles = width.div_ceil(TILE_W) * height.div_ceil(tile_rows.max(4));
-                dispatch_size(tiles, workgroup, max_groups_x)
+                dispatch_size(tiles, workgroup, 1, 1, max_groups)
             }
             AnnealKernel::Rows {
                 width: wg,
@@ -164,6 +168,7 @@ impl Pipelines {
         subgroup: u32,
         anneal_kernel: AnnealKernel,
         use_subgroup: bool,
+        int64: bool,
     ) -> Result<Self> {
         let mut p = Pipelines {
             set_layout: vk::DescriptorSetLayout::null(),
@@ -185,7 +190,7 @@ impl Pipelines {
             anneal_kernel,
         };
         // On error, destroy what was made (null handles are ignored).
-        match p.build(device, use_subgroup) {
+        match p.build(device, use_subgroup, int64) {
             Ok(()) => Ok(p),
             Err(e) => {
                 p.destroy(device);
@@ -194,7 +199,11 @@ impl Pipelines {
         }
     }
 
-    fn build(&mut self, device: &ash::Device, use_subgroup: bool) -> Result<()> {
+    fn build(&mut self, device: &ash::Device, use_subgroup: bool, int64: bool) -> Result<()> {
+        // The INT64 variants store four values as two 64-bit components
+        // (glsl/common.glsl `store_dst4`): same bytes, fewer store steps on
+        // lavapipe. Only where the device has shaderInt64 enabled.
+        let pick = |plain: &'static [u32], wide: &'static [u32]| if int64 { wide } else { plain };
         let bindings: Vec<_> = (0..BINDINGS + TEXEL_BINDINGS)
             .map(|b| {
                 let ty = if b < BINDINGS {
@@ -229,7 +238,8 @@ impl Pipelines {
         self.anneal = match self.anneal_kernel {
             AnnealKernel::Tiles => {
                 let awg = self.anneal_workgroup;
-                self.anneal_wide = self.pipeline(device, shaders::ANNEAL_TILES, &[awg, 1])?;
+                let code = pick(shaders::ANNEAL_TILES, shaders::ANNEAL_TILES_INT64);
+                self.anneal_wide = self.pipeline(device, code, &[awg, 1])?;
                 self.pipeline(device, shaders::ANNEAL_TILES, &[awg])?
             }
             AnnealKernel::Rows { width, rows, halo } => {
@@ -242,8 +252,10 @@ impl Pipelines {
             }
         };
         self.learn = self.pipeline(device, shaders::LEARN, &wg)?;
-        self.classify4 = self.pipeline(device, shaders::CLASSIFY4, &wg)?;
-        self.learn4 = self.pipeline(device, shaders::LEARN4, &wg)?;
+        let code = pick(shaders::CLASSIFY4, shaders::CLASSIFY4_INT64);
+        self.classify4 = self.pipeline(device, code, &wg)?;
+        let code = pick(shaders::LEARN4, shaders::LEARN4_INT64);
+        self.learn4 = self.pipeline(device, code, &wg)?;
         self.replace4 = self.pipeline(device, shaders::REPLACE4, &wg)?;
         self.edges4 = self.pipeline(device, shaders::EDGES4, &wg)?;
         Ok(())

@@ -34,6 +34,29 @@ pub fn engine_config(config: EngineConfig) -> Engine {
     }
 }
 
+/// Engines on the default device: with the INT64 shader variants (64-bit
+/// stores) where the device has them, and without. On a CPU device
+/// (lavapipe, CI) the first must have them, so that both variants are
+/// tested.
+pub fn int64_engines() -> [Engine; 2] {
+    let with = engine();
+    assert_int64(&with, true);
+    let without = engine_config(EngineConfig {
+        disable_int64: true,
+        ..EngineConfig::validated()
+    });
+    assert_int64(&without, false);
+    [with, without]
+}
+
+/// Checks that `engine` uses the INT64 variants if `wanted` (always on a
+/// CPU device, whose driver has shaderInt64) and not otherwise.
+pub fn assert_int64(engine: &Engine, wanted: bool) {
+    if !wanted || engine.device_info().device_type == "CPU" {
+        assert_eq!(engine.uses_int64(), wanted, "INT64 variants in use");
+    }
+}
+
 /// Fails the test if the validation layer reported any error.
 pub fn assert_no_validation_errors(engine: &Engine) {
     let errors = engine.take_validation_errors();
