@@ -193,19 +193,29 @@ uint pixel_index() {
     return workgroup_index() * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
 }
 
-// The model's layout: prototype-major within blocks of 32 pixels, so
-// that the k prototypes (or weights) of a block are k · 128 contiguous
-// bytes. A SIMD group of lavapipe (8 lanes, 32 pixels in the quad shaders)
-// or a GPU warp reads one or two cache lines per prototype, and a
-// thread's loads form one memory stream, not k (src/stream.rs
-// `model_index`).
+// The model's layout: the slots in two halves, the first h = ceil(k/2)
+// slots of every pixel before the other k − h, each half prototype-major
+// within blocks of 32 pixels, so that a half's prototypes (or weights) of
+// a block are contiguous (h · 128 bytes). A SIMD group of lavapipe
+// (8 lanes, 32 pixels in the quad shaders) or a GPU warp reads one or two
+// cache lines per prototype, and a thread's loads form one memory stream
+// per half. The prototype loops stop at the slots in use (slots_bound),
+// often within the first half; in one block of all k slots the unused
+// ones lay between the used ones of consecutive blocks, and a CPU's
+// streaming prefetcher fetched them too (classification −15 to −18 % at
+// 1920x1080 with the halves; src/stream.rs `model_index`).
+uint model_block(uint i, uint b) {
+    uint h = (pc.k + 1u) >> 1;
+    uint blocks = (pc.npix + 31u) >> 5;
+    return i < h ? b * h + i : blocks * h + b * (pc.k - h) + (i - h);
+}
 uint model_index(uint i, uint p) {
-    return ((p >> 5) * pc.k + i) * 32u + (p & 31u);
+    return model_block(i, p >> 5) * 32u + (p & 31u);
 }
 
 // The same for the four-texel views: quad q holds pixels 4q .. 4q + 3.
 int model_index4(uint i, uint q) {
-    return int(((q >> 3) * pc.k + i) * 8u + (q & 7u));
+    return int(model_block(i, q >> 3) * 8u + (q & 7u));
 }
 
 ivec3 unpack_rgb(uint q) {

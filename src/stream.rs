@@ -1591,7 +1591,7 @@ impl Stream {
         let (n, k) = (self.npix(), self.params.k as usize);
         let from_device = |dev: &[u32]| -> Vec<u32> {
             (0..k)
-                .flat_map(|i| (0..n).map(move |p| dev[model_index(i, p, k)]))
+                .flat_map(|i| (0..n).map(move |p| dev[model_index(i, p, k, n)]))
                 .collect()
         };
         let protos = from_device(&words(&self.read_buffer(Buf::Protos)?));
@@ -1624,7 +1624,7 @@ impl Stream {
         let to_device = |words: &mut dyn Iterator<Item = u32>| -> Vec<u8> {
             let mut dev = vec![0u32; k * n.next_multiple_of(32)];
             for (j, word) in words.enumerate() {
-                dev[model_index(j / n, j % n, k)] = word;
+                dev[model_index(j / n, j % n, k, n)] = word;
             }
             dev.iter().flat_map(|w| w.to_le_bytes()).collect()
         };
@@ -1640,10 +1640,18 @@ impl Stream {
 }
 
 /// Where prototype (or weight) `i` of pixel `p` lies in the device's model
-/// buffers, `k` prototypes per pixel: prototype-major within blocks of 32
-/// pixels (glsl/common.glsl `model_index`).
-pub fn model_index(i: usize, p: usize, k: usize) -> usize {
-    ((p >> 5) * k + i) * 32 + (p & 31)
+/// buffers, `k` prototypes for each of `n` pixels: the first `ceil(k/2)`
+/// slots of every pixel, then the rest, each half prototype-major within
+/// blocks of 32 pixels (glsl/common.glsl `model_index`). A bijection onto
+/// `0..k·ceil(n/32)·32`.
+pub fn model_index(i: usize, p: usize, k: usize, n: usize) -> usize {
+    let (h, b, blocks) = (k.div_ceil(2), p >> 5, n.div_ceil(32));
+    let block = if i < h {
+        b * h + i
+    } else {
+        blocks * h + b * (k - h) + (i - h)
+    };
+    block * 32 + (p & 31)
 }
 
 /// `Buf::Slots` of a model: per pixel, 1 + its highest occupied slot (0 for
@@ -1728,5 +1736,33 @@ impl std::fmt::Debug for Stream {
             .field("frame_index", &self.frame_index)
             .field("params", &self.params)
             .finish_non_exhaustive()
+    }
+}
+
+#[cfg(test)]
+mod model_index_tests {
+    use super::model_index;
+
+    #[test]
+    fn model_index_is_a_bijection_onto_the_buffer() {
+        for k in [1usize, 2, 3, 10, 16] {
+            for n in [1usize, 31, 32, 33, 100, 1000] {
+                let len = k * n.next_multiple_of(32);
+                let mut seen = vec![false; len];
+                for i in 0..k {
+                    for p in 0..n {
+                        let j = model_index(i, p, k, n);
+                        assert!(
+                            j < len && !seen[j],
+                            "k {k}, n {n}: slot {i} of pixel {p} at {j}"
+                        );
+                        seen[j] = true;
+                    }
+                }
+                // The first half of a block's slots is contiguous.
+                let h = k.div_ceil(2);
+                assert_eq!(model_index(h - 1, 0, k, n), (h - 1) * 32);
+            }
+        }
     }
 }

@@ -5,8 +5,9 @@
 //! - frames and prototypes are packed RGBA8 in a `u32` (R in the low byte);
 //!   a prototype's alpha byte is 255 when the slot is occupied, 0 when empty;
 //! - prototypes and weights are prototype-major: slot `i` of pixel `p` is at
-//!   `i * npix + p` (the device blocks them by 32 pixels,
-//!   `stream::model_index`; `Stream::model` and `set_model` convert);
+//!   `i * npix + p` (the device splits the slots in two halves and blocks
+//!   each by 32 pixels, `stream::model_index`; `Stream::model` and
+//!   `set_model` convert);
 //! - edge flags are one bit per pixel, pixel `p` at bit `p % 32` of word `p / 32`;
 //! - the classification aux byte holds the winner index (bits 0..4), the
 //!   active flag (bit 6) and "has a prototype" (bit 7).
