@@ -187,8 +187,7 @@ uint workgroup_index() {
         + gl_WorkGroupID.x;
 }
 // Linear pixel index of this invocation (of its quad, word or tile in the
-// shaders that take several pixels); dispatches are 2D only to stay under
-// maxComputeWorkGroupCount[0].
+// shaders that take several pixels), whatever the dispatch's shape.
 uint pixel_index() {
     return workgroup_index() * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
 }

@@ -25,8 +25,8 @@ use crate::vk::pipeline::{tile_rows, BINDINGS, TEXEL_BINDINGS};
 pub enum Buf {
     /// Frame, packed RGBA8, 4 B/px.
     Frame = 0,
-    /// Prototypes, packed RGBA8, prototype-major within 32-pixel blocks
-    /// ([`model_index`]), 4k B/px.
+    /// Prototypes, packed RGBA8, the slots in two halves, each
+    /// prototype-major within 32-pixel blocks ([`model_index`]), 4k B/px.
     Protos = 1,
     /// Weights, f32, laid out as the prototypes, 4k B/px.
     Weights = 2,
