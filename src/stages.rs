@@ -5,7 +5,7 @@ use ash::vk;
 
 use crate::params::{Criterion, Params};
 use crate::reference::learn::FrameLearning;
-use crate::vk::command::{dispatch_size, WG_CHUNK};
+use crate::vk::command::dispatch_size;
 
 /// The four stages, in pipeline order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -142,13 +142,7 @@ impl Dispatch<'_> {
         per_invocation: u32,
     ) {
         let items = push.npix.div_ceil(per_invocation);
-        let groups = dispatch_size(
-            items,
-            self.workgroup,
-            self.threads,
-            WG_CHUNK,
-            self.max_groups,
-        );
+        let groups = dispatch_size(items, self.workgroup, self.threads, self.max_groups);
         // SAFETY: forwarded from the caller.
         unsafe { self.run_groups(pipeline, set, push, groups) }
     }

@@ -149,24 +149,18 @@ pub const WG_CHUNK: u32 = 4;
 /// `workgroup_index`) and return past the work.
 ///
 /// llvmpipe gives thread z the slab of groups with that z; its rows of X
-/// groups (`chunk`, fewer for a small dispatch) are chunks z, z + T, … of
+/// groups (`WG_CHUNK`, fewer for a small dispatch) are chunks z, z + T, … of
 /// the frame. A GPU gets T = 1 and X as large as the limit allows (the
 /// identity order, folded into y). The caller keeps the total within
 /// `max[0]·max[1]` (`Stream::new`).
-pub fn dispatch_size(
-    items: u32,
-    workgroup: u32,
-    threads: u32,
-    chunk: u32,
-    max: [u32; 3],
-) -> [u32; 3] {
+pub fn dispatch_size(items: u32, workgroup: u32, threads: u32, max: [u32; 3]) -> [u32; 3] {
     let groups = u64::from(items.div_ceil(workgroup.max(1)).max(1));
     let t = u64::from(threads.clamp(1, max[2].max(1)));
     let (max_x, max_y) = (u64::from(max[0].max(1)), u64::from(max[1].max(1)));
     let mut x = if t == 1 {
         groups.min(max_x)
     } else {
-        u64::from(chunk.max(1)).min(groups.div_ceil(t))
+        u64::from(WG_CHUNK).min(groups.div_ceil(t))
     };
     if groups.div_ceil(x * t) > max_y {
         x = groups.div_ceil(t * max_y).min(max_x);
@@ -190,7 +184,7 @@ mod tests {
         for threads in [1, 2, 3, 16] {
             for items in [1u32, 63, 64, 65, 256, 1_000, 19_200, 518_400, 8_294_400] {
                 let groups = items.div_ceil(64);
-                let [x, y, z] = dispatch_size(items, 64, threads, WG_CHUNK, max);
+                let [x, y, z] = dispatch_size(items, 64, threads, max);
                 assert_eq!(z, threads, "{items} items, {threads} threads");
                 assert!(u64::from(x) * u64::from(y) * u64::from(z) >= u64::from(groups));
                 if threads == 1 {
@@ -207,10 +201,11 @@ mod tests {
                     })
                     .collect();
                 assert_eq!(real.iter().sum::<u32>(), groups);
-                let (lo, hi) = (real.iter().min().unwrap(), real.iter().max().unwrap());
+                let lo = real.iter().copied().min().unwrap_or(0);
+                let hi = real.iter().copied().max().unwrap_or(0);
                 assert!(hi - lo <= x, "{items} items, {threads} threads: {real:?}");
                 // Too many rows for the limit widen the chunks instead.
-                let [x2, y2, _] = dispatch_size(items, 1, threads, WG_CHUNK, [65_535, 100, 65_535]);
+                let [x2, y2, _] = dispatch_size(items, 1, threads, [65_535, 100, 65_535]);
                 assert!(
                     y2 <= 100
                         && u64::from(x2) * u64::from(y2) * u64::from(threads) >= u64::from(items)

@@ -104,7 +104,7 @@ impl AnnealKernel {
         match *self {
             AnnealKernel::Tiles => {
                 let tiles = width.div_ceil(TILE_W) * height.div_ceil(tile_rows.max(4));
-                dispatch_size(tiles, workgroup, 1, 1, max_groups)
+                dispatch_size(tiles, workgroup, 1, max_groups)
             }
             AnnealKernel::Rows {
                 width: wg,
