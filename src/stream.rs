@@ -189,6 +189,21 @@ pub enum PixelFormat {
     Bgra8,
 }
 
+/// Packs one row of `format` pixels (`src`, at least `dst.len() / 4`
+/// pixels) as RGBA8 with A = 255 (R in the low byte), the frame buffer's
+/// layout. One loop per format, its pixel size and channel order
+/// constant: on a CPU device this host work takes a core from the
+/// driver's threads (`cargo run --release --example pack_probe`: about
+/// half the time of one loop over the pixel size and order as variables).
+pub fn pack_rgba_row(format: PixelFormat, dst: &mut [u8], src: &[u8]) {
+    match format {
+        PixelFormat::Rgb8 => pack_row::<3, false>(dst, src),
+        PixelFormat::Bgr8 => pack_row::<3, true>(dst, src),
+        PixelFormat::Rgba8 => pack_row::<4, false>(dst, src),
+        PixelFormat::Bgra8 => pack_row::<4, true>(dst, src),
+    }
+}
+
 /// One row of `BPP`-byte pixels (R, G, B first; B, G, R if `SWAP`) as
 /// packed RGBA8, A = 255. Each pixel is one 4-byte load (of RGB pixels,
 /// all but the row's last, whose load would pass the row's end, read the
@@ -994,18 +1009,12 @@ impl Stream {
                 .ok_or_else(unmapped)?
                 .split_at_mut(4 * n)
         };
-        // One loop per format, its pixel size and channel order constant:
-        // on a CPU device this host work takes a core from the driver's
-        // threads (1.3–1.6 → 0.6–0.8 ms a 1080p RGB frame, against one
-        // loop over the pixel size and order as variables).
-        let pack: fn(&mut [u8], &[u8]) = match input.format {
-            PixelFormat::Rgb8 => pack_row::<3, false>,
-            PixelFormat::Bgr8 => pack_row::<3, true>,
-            PixelFormat::Rgba8 => pack_row::<4, false>,
-            PixelFormat::Bgra8 => pack_row::<4, true>,
-        };
         for (y, drow) in frame.chunks_exact_mut(4 * w).enumerate() {
-            pack(drow, &input.data[y * stride..y * stride + w * bpp]);
+            pack_rgba_row(
+                input.format,
+                drow,
+                &input.data[y * stride..y * stride + w * bpp],
+            );
         }
         if let Some(known) = input.known {
             for (word, px) in mask.chunks_exact_mut(4).zip(known.chunks(32)) {
