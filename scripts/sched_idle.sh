@@ -6,8 +6,10 @@
 # (needs perf and permission to trace, e.g. root).
 #
 #   scripts/sched_idle.sh [BIN=target/release/riskseg] [SIZE=320x240]
+#   FRAMES=300 DELAY=16 scripts/sched_idle.sh target/release/riskseg 1920x1080
 #
-# Prints the idle fraction of the two CPUs and, over the pairs of worker
+# Prints the idle fraction of the two CPUs (together, then per CPU with
+# its idle gaps over 2 ms and the longest) and, over the pairs of worker
 # runs longer than 0.6 ms that start together (classification at 320x240),
 # the median difference of their end times.
 set -euo pipefail
@@ -17,15 +19,16 @@ SIZE=${2:-320x240}
 DATASET=${DATASET:-../shared/data/cdnet-highway}
 OUT=${OUT:-target/perf}
 mkdir -p "$OUT"
-"$BIN" bench "$DATASET" --size "$SIZE" --frames 1700 --warmup 1 --json >/dev/null 2>&1 &
+"$BIN" bench "$DATASET" --size "$SIZE" --frames "${FRAMES:-1700}" --warmup 1 --json >/dev/null 2>&1 &
 bench=$!
-sleep 9 # frames loaded, measured pass running
+sleep "${DELAY:-9}" # frames loaded, measured pass running
 perf record -a -e sched:sched_switch -o "$OUT/sched.data" sleep 1 >/dev/null 2>&1
 wait "$bench"
 perf script -i "$OUT/sched.data" -F cpu,time,event,trace 2>/dev/null | python3 -c '
 import collections, re, statistics, sys
 pat = re.compile(r"\[(\d+)\]\s+([\d.]+): sched:sched_switch: .*prev_pid=(\d+) .*next_pid=(\d+)")
 runs, cur, t0, t1 = collections.defaultdict(list), {}, None, None
+idle_gaps = collections.defaultdict(list)
 for line in sys.stdin:
     m = pat.match(line)
     if not m:
@@ -36,6 +39,8 @@ for line in sys.stdin:
     if cpu in cur:
         start, tid = cur[cpu]
         runs[tid].append((start, t))
+        if tid == 0:
+            idle_gaps[cpu].append(t - start)
     cur[cpu] = (t, nxt)
 busy = collections.Counter({tid: sum(b - a for a, b in iv) for tid, iv in runs.items()})
 workers = [tid for tid, _ in busy.most_common(3) if tid != 0][:2]
@@ -43,6 +48,8 @@ long_runs = [[iv for iv in runs[w] if iv[1] - iv[0] > 0.0006] for w in workers]
 skews = [abs(a[1] - b[1]) for a in long_runs[0] for b in long_runs[1] if abs(a[0] - b[0]) < 0.0003]
 cpus = len({c for c in cur})
 print(f"idle fraction {busy[0] / (cpus * (t1 - t0)):.3f} over {t1 - t0:.2f} s")
+for c, gaps in sorted(idle_gaps.items()):
+    print(f"cpu {c}: idle {sum(gaps) / (t1 - t0):.3f}, {len(gaps)} idle gaps, {sum(g > 0.002 for g in gaps)} over 2 ms, longest {max(gaps) * 1e3:.1f} ms")
 if skews:
     print(f"{len(skews)} long dispatches, median end skew {statistics.median(skews) * 1e6:.0f} us")
 '

@@ -1,0 +1,76 @@
+#!/usr/bin/env bash
+# Where lavapipe's JIT code of the hottest kernel spends its samples
+# (docs/performance.md, "Measured over floor"): runs `riskseg bench` on
+# highway frames, samples it for 4 s with `perf record -e cpu-clock -p`,
+# takes the largest run of 64 KB pages with samples (the annealing kernel
+# at 1920x1080), reads those instructions back from the running process
+# with gdb, and prints the share of samples per kind of instruction (moves
+# to and from memory apart, 64-bit stores apart) and two sums: the texel
+# gathers' instructions and the 64-bit stores.
+# Needs perf, gdb and permission to trace (root).
+#
+#   scripts/jit_profile.sh [BIN=target/release/riskseg] [SIZE=1920x1080]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=${1:-target/release/riskseg}
+SIZE=${2:-1920x1080}
+DATASET=${DATASET:-../shared/data/cdnet-highway}
+OUT=${OUT:-target/perf}
+mkdir -p "$OUT"
+"$BIN" bench "$DATASET" --size "$SIZE" --frames 600 --warmup 20 >/dev/null 2>&1 &
+bench=$!
+trap 'kill $bench 2>/dev/null || true' EXIT
+sleep 15 # frames loaded, measured pass running
+perf record -e cpu-clock -p "$bench" -o "$OUT/jit.data" sleep 4 >/dev/null 2>&1
+perf script -i "$OUT/jit.data" -F ip 2>/dev/null | awk '{print $1}' >"$OUT/jit_ips.txt"
+read -r LO HI < <(python3 - "$OUT/jit_ips.txt" <<'EOF'
+import collections, sys
+ips = [int(x, 16) for x in open(sys.argv[1])]
+pages = collections.Counter(ip >> 16 for ip in ips)
+# The largest run of consecutive 64 KB pages with samples, by samples.
+runs, cur = [], []
+for p in sorted(pages):
+    if cur and p != cur[-1] + 1:
+        runs.append(cur)
+        cur = []
+    cur.append(p)
+runs.append(cur)
+best = max(runs, key=lambda r: sum(pages[p] for p in r))
+inside = [ip for ip in ips if (ip >> 16) in best]
+print(hex(min(inside)), hex(max(inside)))
+EOF
+)
+N=$(( (HI - LO) / 3 + 16 ))
+gdb -p "$bench" -batch -ex "x/${N}i $LO" 2>/dev/null | grep "^ *0x" >"$OUT/jit_dis.txt" || true
+python3 - "$OUT/jit_ips.txt" "$OUT/jit_dis.txt" <<'EOF'
+import bisect, collections, re, sys
+ips = [int(x, 16) for x in open(sys.argv[1])]
+ins = []
+for line in open(sys.argv[2]):
+    m = re.match(r"\s*(0x[0-9a-f]+)(?:\s*<[^>]*>)?:\s*(\S+)\s*(.*)", line)
+    if m:
+        ins.append((int(m[1], 16), m[2], m[3]))
+addrs = [a for a, _, _ in ins]
+kinds, total = collections.Counter(), 0
+for ip in ips:
+    if not addrs or not addrs[0] <= ip <= addrs[-1]:
+        continue
+    _, op, args = ins[bisect.bisect_right(addrs, ip) - 1]
+    if "mov" in op and "(%" in args:
+        src = args.split(",")[0]
+        wide = re.search(r"%r[a-z0-9]+,", args) and not re.search(r"%r\d+d,", args)
+        kind = f"{op} load" if "(%" in src else (f"{op} store" + (" (64-bit)" if wide else ""))
+    else:
+        kind = op
+    kinds[kind] += 1
+    total += 1
+print(f"{total} samples in the kernel's code ({len(ins)} instructions read back)")
+# llvmpipe's texel gathers: per-lane index extraction, loads inserted
+# into vectors, and the transposes of four-component texels.
+gather = sum(n for k, n in kinds.items() if k.split()[0] in ("vinserti128", "vinserti32x4", "vpextrd", "movslq", "vpunpckldq", "vpunpckhdq", "vpunpcklqdq", "vpunpckhqdq", "vpinsrd", "vmovd"))
+print(f"{100 * gather / total:5.1f} %  gathers (index extraction, inserts, transposes)")
+store64 = sum(n for k, n in kinds.items() if k.endswith("store (64-bit)"))
+print(f"{100 * store64 / total:5.1f} %  64-bit scalar stores (the store loops' stores)")
+for kind, n in kinds.most_common(15):
+    print(f"{100 * n / total:5.1f} %  {kind}")
+EOF
