@@ -2,8 +2,13 @@
 // Stage 1 for widths that are a multiple of 4: the same function as
 // edges.comp, one invocation per 32-pixel word of edge bits (eight
 // four-pixel quads, a quad never crossing a row), so the word is stored
-// whole instead of OR-ed bit by bit, and the 3 x 6 window of each quad
-// comes in nine four-texel loads. Twin: src/reference/edges.rs.
+// whole instead of OR-ed bit by bit. Twin: src/reference/edges.rs.
+//
+// The word's quads and the quad on either side come in one four-texel
+// load per quad and row (30 loads, not 9 per quad): a quad's left and right
+// neighbors are the quads before and after it whenever they are in its row,
+// and only then are their pixels used (at the image's edge the quad's own
+// pixel replaces them, as the clamp of edges.comp does).
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
@@ -17,40 +22,64 @@ void main() {
     int w = int(pc.width);
     int h = int(pc.height);
     int qw = w >> 2; // quads per row
-    const int s[3] = int[3](3, 10, 3);
+    // Quad wi·8 − 1 + n, n = 0 .. 9, is quad qx[n] of row y[n]: stepped
+    // along from one division (llvmpipe divides lane by lane). Quad n = 0
+    // is used only when it is in the row of quad 1, so at a row's start
+    // any index will do.
+    int qx[10];
+    int y[10];
+    y[1] = int(wi * 8u) / qw;
+    qx[1] = int(wi * 8u) - y[1] * qw;
+    qx[0] = max(qx[1] - 1, 0);
+    y[0] = y[1];
+    [[unroll]] for (int n = 2; n < 10; ++n) {
+        bool wrap = qx[n - 1] == qw - 1;
+        qx[n] = wrap ? 0 : qx[n - 1] + 1;
+        y[n] = wrap ? y[n - 1] + 1 : y[n - 1];
+    }
+    // The 3-10-3 column sums V and the bottom − top differences D of every
+    // pixel column of those quads (rows clamped to the image as in
+    // edges.comp): gx = V(x + 1) − V(x − 1) and gy = 3 D(x − 1) + 10 D(x)
+    // + 3 D(x + 1), the Sobel sums separated (exact in integers).
+    ivec3 V[10][4];
+    ivec3 D[10][4];
+    [[unroll]] for (int n = 0; n < 10; ++n) {
+        ivec3 v[3][4];
+        [[unroll]] for (int d = 0; d < 3; ++d) {
+            int yy = clamp(y[n] + d - 1, 0, h - 1);
+            uvec4 t = imageLoad(frame4_t, yy * qw + qx[n]);
+            [[unroll]] for (int c = 0; c < 4; ++c) {
+                v[d][c] = unpack_rgb(t[c]);
+            }
+        }
+        [[unroll]] for (int c = 0; c < 4; ++c) {
+            V[n][c] = 3 * (v[0][c] + v[2][c]) + 10 * v[1][c];
+            D[n][c] = v[2][c] - v[0][c];
+        }
+    }
     uint word = 0u;
     [[unroll]] for (int j = 0; j < 8; ++j) {
-        uint q = wi * 8u + uint(j);
-        if (q < nq) {
-            int qx = int(q) % qw;
-            int y = int(q) / qw;
-            // Columns 4qx - 1 .. 4qx + 4 of rows y - 1, y, y + 1, clamped to
-            // the image as in edges.comp.
-            ivec3 v[3][6];
-            [[unroll]] for (int d = 0; d < 3; ++d) {
-                int yy = clamp(y + d - 1, 0, h - 1);
-                int row = yy * qw;
-                uvec4 cur = imageLoad(frame4_t, row + qx);
-                uvec4 prev = imageLoad(frame4_t, row + max(qx - 1, 0));
-                uvec4 next = imageLoad(frame4_t, row + min(qx + 1, qw - 1));
-                v[d][0] = unpack_rgb(qx == 0 ? cur[0] : prev[3]);
-                v[d][5] = unpack_rgb(qx == qw - 1 ? cur[3] : next[0]);
-                [[unroll]] for (int c = 0; c < 4; ++c) {
-                    v[d][c + 1] = unpack_rgb(cur[c]);
-                }
-            }
-            [[unroll]] for (int c = 0; c < 4; ++c) {
-                ivec3 gx = ivec3(0);
-                ivec3 gy = ivec3(0);
-                [[unroll]] for (int d = 0; d < 3; ++d) {
-                    gx += s[d] * (v[d][c + 2] - v[d][c]);
-                    gy += s[d] * (v[2][c + d] - v[0][c + d]);
-                }
-                ivec3 g2 = gx * gx + gy * gy;
-                uint S = uint(g2.r) + uint(g2.g) + uint(g2.b);
-                if (S >= pc.edge_threshold) {
-                    word |= 1u << uint(4 * j + c);
-                }
+        int n = j + 1;
+        // Columns 4qx − 1 .. 4qx + 4 of the quad.
+        bool first = qx[n] == 0;
+        bool last = qx[n] == qw - 1;
+        ivec3 Vc[6];
+        ivec3 Dc[6];
+        Vc[0] = first ? V[n][0] : V[n - 1][3];
+        Dc[0] = first ? D[n][0] : D[n - 1][3];
+        Vc[5] = last ? V[n][3] : V[n + 1][0];
+        Dc[5] = last ? D[n][3] : D[n + 1][0];
+        [[unroll]] for (int c = 0; c < 4; ++c) {
+            Vc[c + 1] = V[n][c];
+            Dc[c + 1] = D[n][c];
+        }
+        [[unroll]] for (int c = 0; c < 4; ++c) {
+            ivec3 gx = Vc[c + 2] - Vc[c];
+            ivec3 gy = 3 * (Dc[c] + Dc[c + 2]) + 10 * Dc[c + 1];
+            ivec3 g2 = gx * gx + gy * gy;
+            uint S = uint(g2.r) + uint(g2.g) + uint(g2.b);
+            if (wi * 8u + uint(j) < nq && S >= pc.edge_threshold) {
+                word |= 1u << uint(4 * j + c);
             }
         }
     }

@@ -56,7 +56,11 @@ void main() {
         replaces |= learns && !is_active && allowed ? 1u << uint(c) : 0u;
         skip |= learns ? 0u : AUX_SKIP << (8u * uint(c));
     }
-    aux4[q] = auxw | skip;
+    // Only known pixels change aux: a store skipped by every lane costs
+    // lavapipe's store loop its mask tests alone (learning −9 % at 1080p).
+    if (skip != 0u) {
+        aux4[q] = auxw | skip;
+    }
     if (replaces != 0u) {
         replace_list[atomicAdd(replace_count, 1u)] = q;
     }

@@ -23,8 +23,9 @@ use riskseg::{AnnealChoice, AnnealKernel, Buf, Criterion, EngineConfig, Learning
 // dispatch that `vk::command::dispatch_size` interleaves chunks over the
 // threads, with a partial last row of chunks (4063 of classify4's
 // workgroups in 2 × 508 rows of 4 on two threads).
-const SIZES: [(u32, u32); 7] = [
+const SIZES: [(u32, u32); 8] = [
     (1, 1),
+    (4, 9),
     (17, 5),
     (12, 5),
     (64, 3),
