@@ -10,9 +10,8 @@
 // row r - STEPS, which is final and stored if it is a tile row. Each level
 // keeps only its last rows (three are needed, four kept), and the
 // minimizer coefficients only the STEPS rows still to be stepped, so the
-// working set is a few rows (about 960 floats a lane, 31 KB per 8-lane
-// SIMD group on lavapipe, against 56 KB for stepping a whole 16 x 16 block
-// at once).
+// working set is a few rows (about 1,120 floats a lane, 35 KB per 8-lane
+// SIMD group on lavapipe at TILE_W = 20).
 // Level t is exact on block columns [t, BW - t), as every neighbor it read
 // was exact; after STEPS levels the tile's TILE_W middle columns are.
 //
@@ -38,7 +37,9 @@
 layout(constant_id = 1) const bool WIDE = false;
 
 #define STEPS 4
-#define TILE_W 16
+// 20 columns (a 28-column block): annealing −8 % at 1920x1080 against 16,
+// where 24 lost at the smaller sizes (docs/performance.md).
+#define TILE_W 20
 const int BW = TILE_W + 2 * STEPS; // block width (at most 32: one word of flags)
 #if STEPS != 4 || (TILE_W % 4) != 0
 #error "the slot arithmetic below assumes 4 steps and 4-column groups"

@@ -22,7 +22,7 @@ const _: () = assert!(std::mem::size_of::<crate::stages::Push>() == PUSH_SIZE as
 /// Steps and tile width of glsl/anneal_tiles.comp (`STEPS`, `TILE_W`);
 /// the tile height is chosen per frame size ([`tile_rows`]).
 pub const TILE_STEPS: u32 = 4;
-pub const TILE_W: u32 = 16;
+pub const TILE_W: u32 = 20;
 
 /// The tile height of glsl/anneal_tiles.comp for a `width` × `height`
 /// frame, in workgroups of `workgroup` tiles, on a device that runs a
@@ -33,9 +33,9 @@ pub const TILE_W: u32 = 16;
 /// dispatch's workgroups, so a thread takes `ceil(groups / threads)` of
 /// them, one after the other, and too few workgroups leave threads idle.
 /// The height (a multiple of 4, the kernel's row unroll) minimizes that
-/// per-thread walk, then the total: at 320×240 on 2 threads 60 rows
-/// (4 tile rows, 5 workgroups a thread, 340 rows walked against 360 for
-/// 64-row tiles). A GPU (threads 0) is taken as 256 threads, which keeps
+/// per-thread walk, then the total: on 2 threads one tile row at 320×240
+/// and at 1920×1080 (16 and 96 tiles, 1 and 6 workgroups a thread, 248
+/// and 6,528 rows walked a thread against 288 and 7,344 for 64-row tiles). A GPU (threads 0) is taken as 256 threads, which keeps
 /// many short tiles; its default is the rows kernel anyway.
 pub fn tile_rows(width: u32, height: u32, workgroup: u32, threads: u32) -> u32 {
     let threads = if threads == 0 { 256 } else { threads };
@@ -160,7 +160,7 @@ impl Pipelines {
     /// (glsl/anneal_portable.comp, which declares no subgroup capability).
     ///
     /// `subgroup` is the device's subgroup size, the tiles kernel's
-    /// workgroup: a small image has few tiles (80 at 320×240), which
+    /// workgroup: a small image has few tiles (16 at 320×240), which
     /// workgroups of 64 would deal out to a CPU driver's threads unevenly.
     pub fn new(
         device: &ash::Device,
@@ -356,8 +356,8 @@ mod tests {
             }
         }
         // The documented choices (docs/algorithm.md §1).
-        assert_eq!(tile_rows(320, 240, 8, 2), 60);
-        assert_eq!(tile_rows(1920, 1080, 8, 2), 540);
-        assert_eq!(tile_rows(1920, 1080, 8, 0), 64);
+        assert_eq!(tile_rows(320, 240, 8, 2), 240);
+        assert_eq!(tile_rows(1920, 1080, 8, 2), 1080);
+        assert_eq!(tile_rows(1920, 1080, 8, 0), 52);
     }
 }
