@@ -45,6 +45,10 @@ const uint FLAG_CALIBRATE = 8u; // calibrate the output p(obstacle)
 const uint FLAG_PENDING = 16u;
 // classify4: that update alone, no classification stored (a flush).
 const uint FLAG_UPDATE_ONLY = 32u;
+// The frame has no mask (the buffer is cleared): learn4 and replace4 skip
+// its loads (learning −3 % at 1920x1080; in the tiles kernel the loop cost
+// what the loads did).
+const uint FLAG_NO_MASK = 64u;
 
 const uint OCCUPIED = 0xFF000000u;
 const uint AUX_HAS = 0x80u;
@@ -139,6 +143,16 @@ uint load_bits(uint i) { return imageLoad(bits_t, int(i)).r; }
 float load_stat(uint i) { return imageLoad(stat_t, int(i)).r; }
 float load_src(uint i) { return imageLoad(src_t, int(i)).r; }
 uint load_mask(uint i) { return imageLoad(mask_t, int(i)).r; }
+// Mask word i, or 0 without loading it where the frame has no mask: a
+// loop whose trip count is uniform (0 or 1), which lavapipe skips whole
+// when no lane runs it (an if would load anyway).
+uint load_mask_if_any(uint i) {
+    uint m = 0u;
+    for (uint n = (pc.flags & FLAG_NO_MASK) != 0u ? 0u : 1u; n > 0u; --n) {
+        m = load_mask(i);
+    }
+    return m;
+}
 uint load_aux4(uint q) { return imageLoad(aux_t, int(q)).r; } // pixels 4q .. 4q + 3
 // The loop bound of quad q's prototype loops: the most slots any of its
 // four pixels uses.

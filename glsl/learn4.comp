@@ -28,7 +28,7 @@ void main() {
     }
     uint p0 = q << 2;
     // The four mask bits share a word (4q .. 4q + 3 never cross a multiple of 32).
-    uint known = (load_mask(p0 >> 5) >> (p0 & 31u)) & 0xFu;
+    uint known = (load_mask_if_any(p0 >> 5) >> (p0 & 31u)) & 0xFu;
     vec4 pb = imageLoad(src4_t, int(q));
     uint auxw = load_aux4(q);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;

@@ -16,7 +16,7 @@
 // Learns quad q (pixels 4q .. 4q + 3) whole.
 void replace_quad(uint q) {
     uint p0 = q << 2;
-    uint known = (load_mask(p0 >> 5) >> (p0 & 31u)) & 0xFu;
+    uint known = (load_mask_if_any(p0 >> 5) >> (p0 & 31u)) & 0xFu;
     vec4 pb = imageLoad(src4_t, int(q));
     uint auxw = load_aux4(q);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;

@@ -15,7 +15,7 @@ use crate::error::{Error, Result, VkCall};
 use crate::params::Params;
 use crate::reference::learn::FrameLearning;
 use crate::reference::Model;
-use crate::stages::{Dispatch, Push, Stage, FLAG_PENDING, FLAG_UPDATE_ONLY};
+use crate::stages::{Dispatch, Push, Stage, FLAG_NO_MASK, FLAG_PENDING, FLAG_UPDATE_ONLY};
 use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
 use crate::vk::pipeline::{tile_rows, BINDINGS, TEXEL_BINDINGS};
@@ -1271,6 +1271,11 @@ impl Stream {
         };
         let run = self.dispatch(cb);
         let mut push = self.push(plan.mode);
+        // Cleared for a frame without a mask: by a fill on the copy path,
+        // by the host for direct frames (stage tests write it themselves).
+        if !plan.io.mask && (plan.io.input.is_some() || plan.io.direct) {
+            push.flags |= FLAG_NO_MASK;
+        }
         let buf = |b: Buf| self.bufs[b as usize].buffer;
         let bytes = 4 * self.npix() as u64;
         let (learn_set, _, out_buf) = self.route();
