@@ -60,6 +60,8 @@ void main() {
     uint word = 0u;
     [[unroll]] for (int j = 0; j < 8; ++j) {
         int n = j + 1;
+        // Quads past the frame (the last word) set no bits.
+        bool in_frame = wi * 8u + uint(j) < nq;
         // Columns 4qx − 1 .. 4qx + 4 of the quad.
         bool first = qx[n] == 0;
         bool last = qx[n] == qw - 1;
@@ -78,7 +80,7 @@ void main() {
             ivec3 gy = 3 * (Dc[c] + Dc[c + 2]) + 10 * Dc[c + 1];
             ivec3 g2 = gx * gx + gy * gy;
             uint S = uint(g2.r) + uint(g2.g) + uint(g2.b);
-            if (wi * 8u + uint(j) < nq && S >= pc.edge_threshold) {
+            if (in_frame && S >= pc.edge_threshold) {
                 word |= 1u << uint(4 * j + c);
             }
         }

@@ -35,8 +35,9 @@ pub const TILE_W: u32 = 20;
 /// The height (a multiple of 4, the kernel's row unroll) minimizes that
 /// per-thread walk, then the total: on 2 threads one tile row at 320×240
 /// and at 1920×1080 (16 and 96 tiles, 1 and 6 workgroups a thread, 248
-/// and 6,528 rows walked a thread against 288 and 7,344 for 64-row tiles). A GPU (threads 0) is taken as 256 threads, which keeps
-/// many short tiles; its default is the rows kernel anyway.
+/// and 6,528 rows walked a thread against 288 and 7,344 for 64-row
+/// tiles). A GPU (threads 0) is taken as 256 threads, which keeps many
+/// short tiles; its default is the rows kernel anyway.
 pub fn tile_rows(width: u32, height: u32, workgroup: u32, threads: u32) -> u32 {
     let threads = if threads == 0 { 256 } else { threads };
     let tiles_x = width.div_ceil(TILE_W);
