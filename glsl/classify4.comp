@@ -29,33 +29,44 @@ void main() {
     vec4 pb = imageLoad(src4_t, int(q));
     uint auxw = load_aux4(q);
     vec4 bt;
+    vec4 decay;
     uvec4 winner;
     bvec4 learns;
     [[unroll]] for (int c = 0; c < 4; ++c) {
         uint a = (auxw >> (8u * uint(c))) & 0xFFu;
         bt[c] = learning_rate(pb[c]);
+        decay[c] = weight_decay(bt[c]);
         winner[c] = aux_winner(a);
         learns[c] = pending && (a & AUX_SKIP) == 0u;
     }
     vec4 num = vec4(0.0);
     vec4 den = vec4(0.0);
+    // The winner and its d² as one key, d²·32 + slot (d² <= 3·255² < 2^18,
+    // slot < 32): the least key has the least d², ties to the lowest slot,
+    // as in the reference. One min instead of a compare and two selects,
+    // and one value fewer that the slot loop carries (lavapipe blends every
+    // carried value with the loop's lane mask each iteration).
     uvec4 best = uvec4(0xFFFFFFFFu);
-    uvec4 best_d2 = uvec4(0xFFFFFFFFu);
     // Slots from slots_bound(q) on are empty for all four pixels.
     uint bound = slots_bound(q);
+    // Push constants read before the loop, which LLVM would reload after
+    // every store (common.glsl `slot_texels`).
+    SlotTexels texels = slot_texels(q);
+    float inv_two_sigma2 = pc.inv_two_sigma2;
     for (uint i = 0u; i < bound; ++i) {
-        uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
-        vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
+        int mi = slot_texel(texels, i);
+        uvec4 pq = imageLoad(protos4_t, mi);
+        vec4 w0 = imageLoad(weights4_t, mi);
         vec4 w = w0;
         // The update in a loop of its own, stored before the classification:
         // one loop for both ran 30 % slower on lavapipe (A/B at 640x480).
         [[unroll]] for (int c = 0; c < 4; ++c) {
             bool occ = (pq[c] & OCCUPIED) != 0u;
-            float wc = updated_weight(w0[c], bt[c], i == winner[c]);
+            float wc = decayed_weight(w0[c], bt[c], decay[c], i == winner[c]);
             w[c] = learns[c] && occ ? wc : w0[c];
         }
         if (pending) {
-            store_weights4(model_index4(i, q), w);
+            store_weights4(mi, w);
         }
         // Branch-free (selects, not ifs): on lavapipe an if costs mask
         // bookkeeping on every value it assigns.
@@ -63,12 +74,10 @@ void main() {
             bool occ = (pq[c] & OCCUPIED) != 0u;
             ivec3 d = v[c] - unpack_rgb(pq[c]);
             uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z);
-            float a = occ ? exp(-float(d2) * pc.inv_two_sigma2) : 0.0;
+            float a = occ ? exp(-float(d2) * inv_two_sigma2) : 0.0;
             num[c] += w[c] * a;
             den[c] += a;
-            bool better = occ && d2 < best_d2[c];
-            best_d2[c] = better ? d2 : best_d2[c];
-            best[c] = better ? i : best[c];
+            best[c] = min(best[c], occ ? (d2 << 5) | i : 0xFFFFFFFFu);
         }
     }
     if ((pc.flags & FLAG_UPDATE_ONLY) != 0u) {
@@ -79,7 +88,7 @@ void main() {
     [[unroll]] for (int c = 0; c < 4; ++c) {
         uint a = 0u;
         if (best[c] != 0xFFFFFFFFu) {
-            a = AUX_HAS | best[c] | (best_d2[c] <= pc.active_dist2 ? AUX_ACTIVE : 0u);
+            a = AUX_HAS | (best[c] & AUX_INDEX) | ((best[c] >> 5) <= pc.active_dist2 ? AUX_ACTIVE : 0u);
         }
         packed |= a << (8u * uint(c));
     }

@@ -169,10 +169,18 @@ float learning_rate(float pb) {
     precise float bt = (pc.flags & FLAG_CONDITIONAL) != 0u ? pc.beta * pb : pc.beta;
     return bt;
 }
-float updated_weight(float w0, float bt, bool winner) {
+// The decay factor 1 − β̃/k, the same for every slot of a pixel: the
+// prototype loops compute it once, outside the loop.
+float weight_decay(float bt) {
     precise float decay = 1.0 - bt * pc.inv_k;
+    return decay;
+}
+float decayed_weight(float w0, float bt, float decay, bool winner) {
     precise float w = clamp(decay * w0 + (winner ? bt : 0.0), 0.0, 1.0);
     return w;
+}
+float updated_weight(float w0, float bt, bool winner) {
+    return decayed_weight(w0, bt, weight_decay(bt), winner);
 }
 // The classification winner in aux byte a, or none.
 uint aux_winner(uint a) {
@@ -229,6 +237,23 @@ uint model_index(uint i, uint p) {
 // The same for the four-texel views: quad q holds pixels 4q .. 4q + 3.
 int model_index4(uint i, uint q) {
     return int(model_block(i, q >> 3) * 8u + (q & 7u));
+}
+
+// The texels of quad q's slots, for the prototype loops: stepped from the
+// first slot of each half, not model_index4 in the loop, whose push-
+// constant loads and multiplications LLVM does not hoist past the loop's
+// stores (classification −10 % at 320x240).
+struct SlotTexels {
+    uint h;  // slots in the first half
+    int lo;  // slot 0's texel
+    int hi;  // slot h's texel, less 8·h
+};
+SlotTexels slot_texels(uint q) {
+    uint h = (pc.k + 1u) >> 1;
+    return SlotTexels(h, model_index4(0u, q), model_index4(h, q) - 8 * int(h));
+}
+int slot_texel(SlotTexels s, uint i) {
+    return (i < s.h ? s.lo : s.hi) + 8 * int(i);
 }
 
 ivec3 unpack_rgb(uint q) {

@@ -22,9 +22,11 @@ void replace_quad(uint q) {
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;
     bool eq3 = (pc.flags & FLAG_PAPER_EQ3) != 0u;
     vec4 bt;
+    vec4 decay;
     uvec4 winner;
     [[unroll]] for (int c = 0; c < 4; ++c) {
         bt[c] = learning_rate(pb[c]);
+        decay[c] = weight_decay(bt[c]);
         winner[c] = aux_winner((auxw >> (8u * uint(c))) & 0xFFu);
     }
 
@@ -33,14 +35,16 @@ void replace_quad(uint q) {
     vec4 victim_key = vec4(uintBitsToFloat(0x7F800000u)); // +inf
     // Slots from slots_bound(q) on are empty for all four pixels.
     uint bound = slots_bound(q);
+    SlotTexels texels = slot_texels(q);
     for (uint i = 0u; i < bound; ++i) {
-        uvec4 pq = imageLoad(protos4_t, model_index4(i, q));
-        vec4 w0 = imageLoad(weights4_t, model_index4(i, q));
+        int mi = slot_texel(texels, i);
+        uvec4 pq = imageLoad(protos4_t, mi);
+        vec4 w0 = imageLoad(weights4_t, mi);
         vec4 w = w0;
         [[unroll]] for (int c = 0; c < 4; ++c) {
             bool learns = ((known >> uint(c)) & 1u) == 0u;
             bool occ = (pq[c] & OCCUPIED) != 0u;
-            float wc = updated_weight(w0[c], bt[c], i == winner[c]);
+            float wc = decayed_weight(w0[c], bt[c], decay[c], i == winner[c]);
             bool upd = learns && occ;
             w[c] = upd ? wc : w0[c];
             empty[c] = learns && !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c];
@@ -49,7 +53,7 @@ void replace_quad(uint q) {
             victim_key[c] = better ? key : victim_key[c];
             victim[c] = better ? i : victim[c];
         }
-        weights4[model_index4(i, q)] = w;
+        weights4[mi] = w;
     }
     uvec4 f = imageLoad(frame4_t, int(q));
     uint slots = imageLoad(slots_t, int(q)).r;
@@ -67,7 +71,7 @@ void replace_quad(uint q) {
             uint i = empty[c] != 0xFFFFFFFFu ? empty[c] : victim[c];
             if (i != 0xFFFFFFFFu) {
                 protos[model_index(i, p0 + uint(c))] = (f[c] & 0x00FFFFFFu) | OCCUPIED;
-                weights4[model_index4(i, q)][c] =
+                weights4[slot_texel(texels, i)][c] =
                     (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb[c]) : pc.w_new;
                 uint shift = 8u * uint(c);
                 uint n = (slots >> shift) & 0xFFu;
