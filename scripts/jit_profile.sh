@@ -3,13 +3,18 @@
 # (docs/performance.md, "Measured over floor"): runs `riskseg bench` on
 # highway frames, samples it for 4 s with `perf record -e cpu-clock -p`,
 # takes the largest run of 64 KB pages with samples (the annealing kernel
-# at 1920x1080), reads those instructions back from the running process
-# with gdb, and prints the share of samples per kind of instruction (moves
-# to and from memory apart, 64-bit stores apart) and two sums: the texel
-# gathers' instructions and the 64-bit stores.
+# at 1920x1080; RANK=1 the next largest, classification's with learning's
+# and edges' code at 1920x1080 and 320x240), reads those instructions back
+# from the running process with gdb, and prints the share of samples per
+# kind of instruction (moves to and from memory apart, 64-bit stores
+# apart), three sums: the texel gathers' instructions, the 64-bit stores,
+# and the short loops (the per-lane loops of llvmpipe's stores and
+# atomics), and the loops holding over 5 % of the samples.
 # Needs perf, gdb and permission to trace (root).
 #
 #   scripts/jit_profile.sh [BIN=target/release/riskseg] [SIZE=1920x1080]
+#   RANK=1 FRAMES=6000 scripts/jit_profile.sh target/release/riskseg 320x240
+# (FRAMES, default 600: enough to outlast the 19 s of loading and sampling.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-target/release/riskseg}
@@ -17,13 +22,13 @@ SIZE=${2:-1920x1080}
 DATASET=${DATASET:-../shared/data/cdnet-highway}
 OUT=${OUT:-target/perf}
 mkdir -p "$OUT"
-"$BIN" bench "$DATASET" --size "$SIZE" --frames 600 --warmup 20 >/dev/null 2>&1 &
+"$BIN" bench "$DATASET" --size "$SIZE" --frames "${FRAMES:-600}" --warmup 20 >/dev/null 2>&1 &
 bench=$!
 trap 'kill $bench 2>/dev/null || true' EXIT
 sleep 15 # frames loaded, measured pass running
 perf record -e cpu-clock -p "$bench" -o "$OUT/jit.data" sleep 4 >/dev/null 2>&1
 perf script -i "$OUT/jit.data" -F ip 2>/dev/null | awk '{print $1}' >"$OUT/jit_ips.txt"
-read -r LO HI < <(python3 - "$OUT/jit_ips.txt" <<'EOF'
+read -r LO HI < <(python3 - "$OUT/jit_ips.txt" "${RANK:-0}" <<'EOF'
 import collections, sys
 ips = [int(x, 16) for x in open(sys.argv[1])]
 pages = collections.Counter(ip >> 16 for ip in ips)
@@ -35,8 +40,12 @@ for p in sorted(pages):
         cur = []
     cur.append(p)
 runs.append(cur)
-best = max(runs, key=lambda r: sum(pages[p] for p in r))
+runs.sort(key=lambda r: -sum(pages[p] for p in r))
+best = set(runs[min(int(sys.argv[2]), len(runs) - 1)])
 inside = [ip for ip in ips if (ip >> 16) in best]
+share = [sum(pages[p] for p in r) / max(len(ips), 1) for r in runs[:3]]
+print("ranges by samples: " + ", ".join(f"{100 * x:.1f} %" for x in share)
+      + f"; RANK={sys.argv[2]} taken", file=sys.stderr)
 print(hex(min(inside)), hex(max(inside)))
 EOF
 )
@@ -71,6 +80,27 @@ gather = sum(n for k, n in kinds.items() if k.split()[0] in ("vinserti128", "vin
 print(f"{100 * gather / total:5.1f} %  gathers (index extraction, inserts, transposes)")
 store64 = sum(n for k, n in kinds.items() if k.endswith("store (64-bit)"))
 print(f"{100 * store64 / total:5.1f} %  64-bit scalar stores (the store loops' stores)")
+# Loops: backward jumps. Short ones (60 instructions at most) are the
+# per-lane loops of stores and atomics.
+loops, short = [], set()
+for i, (a, op, args) in enumerate(ins):
+    m = re.search(r"0x[0-9a-f]+", args)
+    if op.startswith("j") and m and int(m[0], 16) < a:
+        k = bisect.bisect_left(addrs, int(m[0], 16))
+        loops.append((k, i))
+        if i - k <= 60:
+            short.update(range(k, i + 1))
+at = collections.Counter()
+for ip in ips:
+    if addrs and addrs[0] <= ip <= addrs[-1]:
+        at[bisect.bisect_right(addrs, ip) - 1] += 1
+print(f"{100 * sum(at[i] for i in short) / total:5.1f} %  short loops (per-lane stores and atomics)")
+# The hottest loop of 61 to 3,000 instructions (classification's slot
+# loop; the annealing kernel's row loop is longer).
+mid = [(sum(at[j] for j in range(k, i + 1)), i - k + 1, k) for k, i in loops if 60 < i - k < 3000]
+if mid and max(mid)[0] > total / 20:
+    n, size, k = max(mid)
+    print(f"{100 * n / total:5.1f} %  the hottest loop: {size} instructions at {ins[k][0]:#x}")
 for kind, n in kinds.most_common(15):
     print(f"{100 * n / total:5.1f} %  {kind}")
 EOF
