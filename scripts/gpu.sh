@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # The GPU measurement of docs/performance.md, in one run of under 10 minutes
 # on a machine with a Vulkan GPU (an H100 or H200 via the `device` tool):
-#   1. builds (release), unless RISKSEG_BIN names a built binary;
+#   1. builds (release) with cargo, or, where there is no cargo (the device
+#      tool's machines), takes the binaries of scripts/gpu_bundle.sh from
+#      .gpu/ and installs the Vulkan loader and validation layer packages
+#      bundled there if the machine lacks them;
 #   2. checks every stage against the CPU reference on the GPU, with the
 #      validation layer (tests/stages.rs, tests/coherence.rs), both
 #      annealing kernels included;
@@ -10,31 +13,93 @@
 #      kernel for comparison.
 # Writes $OUT (default target/gpu) / {machine.txt, devices.json, tests.log,
 # bench_rows.json, bench_tiles.json} and prints the rows kernel's table.
+# Fails if the device picked is not a GPU, unless ALLOW_CPU=1 (a dry run on
+# lavapipe).
 #
 #   scripts/gpu.sh                       # default sizes and frames
 #   SIZES="1920x1080:2000" scripts/gpu.sh
+#   device tool: scripts/gpu_bundle.sh here, then run "bash scripts/gpu.sh"
+#   with carry [".gpu"] (about 10 MB)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
 OUT=${OUT:-target/gpu}
 SIZES=${SIZES:-"320x240:2000 640x480:2000 1280x720:1000 1920x1080:1000"}
 mkdir -p "$OUT"
+B=.gpu
 
+bundle=0
 if [ -z "${RISKSEG_BIN:-}" ]; then
-    cargo build --release --quiet || exit 1
-    RISKSEG_BIN=target/release/riskseg
+    if command -v cargo >/dev/null && [ "${GPU_BUNDLE:-0}" != 1 ]; then
+        cargo build --release --quiet || exit 1
+        RISKSEG_BIN=target/release/riskseg
+    elif [ -x "$B/bin/riskseg" ]; then
+        bundle=1
+        RISKSEG_BIN=$B/bin/riskseg
+    else
+        echo "gpu.sh: no cargo and no $B/bin/riskseg: run scripts/gpu_bundle.sh and carry $B" >&2
+        exit 1
+    fi
+fi
+
+if [ "$bundle" = 1 ]; then
+    # The loader into / (as the device tool's notes advise), the layer into
+    # the bundle, found through VK_LAYER_PATH and LD_LIBRARY_PATH.
+    if ! ldconfig -p | grep -q 'libvulkan\.so\.1'; then
+        dpkg -x "$B"/deb/libvulkan1_*.deb / && ldconfig
+    fi
+    if [ ! -e /usr/share/vulkan/explicit_layer.d/VkLayer_khronos_validation.json ]; then
+        mkdir -p "$B/root"
+        dpkg -x "$B"/deb/vulkan-validationlayers_*.deb "$B/root"
+        export VK_LAYER_PATH=$PWD/$B/root/usr/share/vulkan/explicit_layer.d
+        export LD_LIBRARY_PATH=$PWD/$B/root/usr/lib/x86_64-linux-gnu${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
+    fi
+fi
+
+picked_type() {
+    "$RISKSEG_BIN" devices --json 2>/dev/null | python3 -c '
+import json, sys
+d = json.load(sys.stdin)
+p = d.get("picked")
+print(next((x["type"] for x in d["devices"] if x["index"] == p), "none"))' 2>/dev/null || echo none
+}
+type=$(picked_type)
+nv=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+if [ "$type" = none ] || [ "$type" = CPU ]; then
+    # The NVIDIA driver's manifest outside the loader's search path.
+    if [ -e "$nv" ]; then
+        export VK_DRIVER_FILES=$nv VK_ICD_FILENAMES=$nv
+        type=$(picked_type)
+    fi
 fi
 {
     echo "date=$(date -u +%Y-%m-%dT%H:%M:%SZ)"
-    echo "commit=$(git rev-parse --short HEAD 2>/dev/null)$(git diff --quiet HEAD -- src glsl 2>/dev/null || echo +dirty)"
+    if [ "$bundle" = 1 ]; then
+        echo "commit=$(cat "$B/commit" 2>/dev/null) (bundle; tree $(git rev-parse --short HEAD 2>/dev/null))"
+    else
+        echo "commit=$(git rev-parse --short HEAD 2>/dev/null)$(git diff --quiet HEAD -- src glsl 2>/dev/null || echo +dirty)"
+    fi
+    echo "device_type=$type"
+    echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-} VK_LAYER_PATH=${VK_LAYER_PATH:-}"
     command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,memory.total,clocks.max.sm,clocks.max.mem --format=csv,noheader
 } >"$OUT/machine.txt"
+cat "$OUT/machine.txt"
 "$RISKSEG_BIN" devices --json >"$OUT/devices.json" || exit 1
+if [ "$type" != DISCRETE_GPU ] && [ "$type" != INTEGRATED_GPU ] && [ "${ALLOW_CPU:-0}" != 1 ]; then
+    echo "gpu.sh: the device picked is '$type', not a GPU (ALLOW_CPU=1 runs anyway)" >&2
+    exit 1
+fi
 
 status=0
-if command -v cargo >/dev/null && [ "${SKIP_TESTS:-0}" != 1 ]; then
+if [ "${SKIP_TESTS:-0}" != 1 ]; then
     # The default device is the GPU when one is present (discrete first).
-    timeout 300 cargo test --release --test stages --test coherence >"$OUT/tests.log" 2>&1 || status=1
+    if [ "$bundle" = 1 ]; then
+        for t in stages coherence; do
+            timeout 150 "$B/bin/$t" || status=1
+        done >"$OUT/tests.log" 2>&1
+    else
+        timeout 300 cargo test --release --test stages --test coherence >"$OUT/tests.log" 2>&1 || status=1
+    fi
     grep -E "^test |test result" "$OUT/tests.log"
 fi
 
@@ -42,9 +107,17 @@ args=()
 for s in $SIZES; do
     args+=(--size "${s%%:*}" --frames "${s##*:}")
 done
-timeout 240 "$RISKSEG_BIN" bench --anneal rows "${args[@]}" --json >"$OUT/bench_rows.json" || status=1
-timeout 120 "$RISKSEG_BIN" bench --anneal rows "${args[@]}" || status=1
-echo "== the CPU tiles kernel on the same GPU, for comparison"
-timeout 120 "$RISKSEG_BIN" bench --anneal tiles --size 1920x1080 --frames 200 --json >"$OUT/bench_tiles.json" || status=1
-cat "$OUT/machine.txt"
+timeout 180 "$RISKSEG_BIN" bench --anneal rows "${args[@]}" --json >"$OUT/bench_rows.json" || status=1
+python3 - "$OUT/bench_rows.json" <<'EOF' || status=1
+import json, sys
+rows = json.load(open(sys.argv[1]))
+stages = ["upload", "edges", "classify", "anneal", "learn", "readback", "total"]
+print("size       fps      " + " ".join(f"{s:>9}" for s in stages) + "   B/px")
+for r in rows:
+    g = r["gpu_ms"]
+    print(f"{r['size']:<10} {r['fps']:8.1f} " + " ".join(f"{g.get(s, 0):9.4f}" for s in stages)
+          + f" {r['bytes_per_pixel']:6.2f}")
+EOF
+echo "== the CPU tiles kernel on the same device, for comparison"
+timeout 90 "$RISKSEG_BIN" bench --anneal tiles --size 1920x1080 --frames 200 --json >"$OUT/bench_tiles.json" || status=1
 exit $status
