@@ -43,10 +43,14 @@ if [ -z "${RISKSEG_BIN:-}" ]; then
 fi
 
 if [ "$bundle" = 1 ]; then
-    # The loader into / (as the device tool's notes advise), the layer into
-    # the bundle, found through VK_LAYER_PATH and LD_LIBRARY_PATH.
+    # The loader and the GL dispatch libraries into / (as the device tool's
+    # notes advise), the layer into the bundle, found through VK_LAYER_PATH
+    # and LD_LIBRARY_PATH.
     if ! ldconfig -p | grep -q 'libvulkan\.so\.1'; then
-        dpkg -x "$B"/deb/libvulkan1_*.deb / && ldconfig
+        for f in "$B"/deb/*.deb; do
+            case $f in *vulkan-validationlayers*) ;; *) dpkg -x "$f" / ;; esac
+        done
+        ldconfig
     fi
     if [ ! -e /usr/share/vulkan/explicit_layer.d/VkLayer_khronos_validation.json ]; then
         mkdir -p "$B/root"

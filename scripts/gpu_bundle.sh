@@ -6,9 +6,12 @@
 #   .gpu/bin/riskseg                    the release binary
 #   .gpu/bin/stages, .gpu/bin/coherence the test binaries of tests/stages.rs
 #                                       and tests/coherence.rs (release)
-#   .gpu/deb/*.deb                      Debian 12's Vulkan loader and Khronos
-#                                       validation layer (the tests run under
-#                                       it)
+#   .gpu/deb/*.deb                      Debian 12's Vulkan loader, the GL
+#                                       dispatch libraries NVIDIA's Vulkan
+#                                       driver links to (the device tool's
+#                                       notes list them) and the Khronos
+#                                       validation layer (the tests run
+#                                       under it)
 #   .gpu/commit                         the commit they were built from
 # The binaries load libvulkan at run time and need glibc 2.36 or newer.
 #
@@ -37,7 +40,8 @@ done
 
 # apt-get download writes into the current folder; as root it warns that
 # the _apt user cannot write there, which is harmless.
-(cd "$B/deb" && apt-get download libvulkan1 vulkan-validationlayers 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
+(cd "$B/deb" && apt-get download libvulkan1 libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2 \
+    vulkan-validationlayers 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
 ls "$B"/deb/libvulkan1_*.deb "$B"/deb/vulkan-validationlayers_*.deb >/dev/null
 
 echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl build.rs Cargo.toml tests/stages.rs tests/coherence.rs || echo +dirty)" >"$B/commit"
