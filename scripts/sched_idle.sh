@@ -11,7 +11,11 @@
 # Prints the idle fraction of the two CPUs (together, then per CPU with
 # its idle gaps over 2 ms and the longest) and, over the pairs of worker
 # runs longer than 0.6 ms that start together (classification at 320x240),
-# the median difference of their end times.
+# the median difference of their end times; then, over every dispatch (a
+# run of each worker starting together), the median start and end skews
+# and the gap from one dispatch's last worker to the next dispatch, and
+# the busy time of the next two threads (lavapipe's queue thread, the
+# caller's).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-target/release/riskseg}
@@ -52,4 +56,21 @@ for c, gaps in sorted(idle_gaps.items()):
     print(f"cpu {c}: idle {sum(gaps) / (t1 - t0):.3f}, {len(gaps)} idle gaps, {sum(g > 0.002 for g in gaps)} over 2 ms, longest {max(gaps) * 1e3:.1f} ms")
 if skews:
     print(f"{len(skews)} long dispatches, median end skew {statistics.median(skews) * 1e6:.0f} us")
+# Every dispatch: a run of each worker starting within 150 us of that
+# of the other. Between two of them the CPUs wait for the chain of wake-ups
+# (last worker done -> queue thread -> next dispatch queued -> workers).
+pairs = sorted((min(a[0], b[0]), max(a[0], b[0]), min(a[1], b[1]), max(a[1], b[1]))
+               for a in runs[workers[0]] for b in runs[workers[1]] if abs(a[0] - b[0]) < 0.00015)
+gaps = [n[0] - p[3] for p, n in zip(pairs, pairs[1:]) if 0 < n[0] - p[3] < 0.0005]
+if len(pairs) > 1 and gaps:
+    span = t1 - t0
+    start_skew = [p[1] - p[0] for p in pairs]
+    end_skew = [p[3] - p[2] for p in pairs]
+    print(f"{len(pairs) / span:.0f} dispatches/s: median start skew {statistics.median(start_skew) * 1e6:.0f} us, "
+          f"end skew {statistics.median(end_skew) * 1e6:.0f} us, gap between dispatches {statistics.median(gaps) * 1e6:.0f} us "
+          f"(both workers off the CPUs {sum(gaps) / span:.3f} of the time)")
+print(f"workers busy {sum(busy[w] for w in workers) / (t1 - t0) * 1e3:.0f} ms/s together")
+others = [tid for tid, _ in busy.most_common(6) if tid != 0 and tid not in workers][:2]
+print("next busiest threads (the queue thread, the calling thread): "
+      + ", ".join(f"{busy[tid] / (t1 - t0) * 1e3:.0f} ms/s" for tid in others))
 '
