@@ -75,6 +75,11 @@ if [ "$type" = none ] || [ "$type" = CPU ]; then
         export VK_DRIVER_FILES=$nv VK_ICD_FILENAMES=$nv
         type=$(picked_type)
     fi
+    # Its libraries outside the linker's search path.
+    if { [ "$type" = none ] || [ "$type" = CPU ]; } && [ -d /usr/local/nvidia/lib64 ]; then
+        export LD_LIBRARY_PATH=/usr/local/nvidia/lib64:/usr/local/nvidia/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
+        type=$(picked_type)
+    fi
 fi
 {
     echo "date=$(date -u +%Y-%m-%dT%H:%M:%SZ)"
