@@ -143,9 +143,10 @@ uint load_bits(uint i) { return imageLoad(bits_t, int(i)).r; }
 float load_stat(uint i) { return imageLoad(stat_t, int(i)).r; }
 float load_src(uint i) { return imageLoad(src_t, int(i)).r; }
 uint load_mask(uint i) { return imageLoad(mask_t, int(i)).r; }
-// Mask word i, or 0 without loading it where the frame has no mask: a
-// loop whose trip count is uniform (0 or 1), which lavapipe skips whole
-// when no lane runs it (an if would load anyway).
+// Mask word i, or 0 where the frame has no mask: a loop whose trip count
+// is uniform (0 or 1). lavapipe runs the body even when no lane enters,
+// with every lane off, which costs less than the load it replaced
+// (learning −3 %; docs/performance.md).
 uint load_mask_if_any(uint i) {
     uint m = 0u;
     for (uint n = (pc.flags & FLAG_NO_MASK) != 0u ? 0u : 1u; n > 0u; --n) {
