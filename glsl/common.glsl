@@ -45,9 +45,9 @@ const uint FLAG_CALIBRATE = 8u; // calibrate the output p(obstacle)
 const uint FLAG_PENDING = 16u;
 // classify4: that update alone, no classification stored (a flush).
 const uint FLAG_UPDATE_ONLY = 32u;
-// The frame has no mask (the buffer is cleared): learn4 and replace4 skip
-// its loads (learning −3 % at 1920x1080; in the tiles kernel the loop cost
-// what the loads did).
+// The frame has no mask (the buffer is cleared): learn4 and replace4 do
+// not load it (`load_mask_if_any`: learning −3 % at 1920x1080; in the tiles
+// kernel the loop cost what the loads did).
 const uint FLAG_NO_MASK = 64u;
 
 const uint OCCUPIED = 0xFF000000u;

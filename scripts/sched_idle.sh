@@ -29,7 +29,7 @@ sleep "${DELAY:-9}" # frames loaded, measured pass running
 perf record -a -e sched:sched_switch -o "$OUT/sched.data" sleep 1 >/dev/null 2>&1
 wait "$bench"
 perf script -i "$OUT/sched.data" -F cpu,time,event,trace 2>/dev/null | python3 -c '
-import collections, re, statistics, sys
+import bisect, collections, re, statistics, sys
 pat = re.compile(r"\[(\d+)\]\s+([\d.]+): sched:sched_switch: .*prev_pid=(\d+) .*next_pid=(\d+)")
 runs, cur, t0, t1 = collections.defaultdict(list), {}, None, None
 idle_gaps = collections.defaultdict(list)
@@ -59,8 +59,11 @@ if skews:
 # Every dispatch: a run of each worker starting within 150 us of that
 # of the other. Between two of them the CPUs wait for the chain of wake-ups
 # (last worker done -> queue thread -> next dispatch queued -> workers).
+other = sorted(runs[workers[1]])
+starts = [b[0] for b in other]
 pairs = sorted((min(a[0], b[0]), max(a[0], b[0]), min(a[1], b[1]), max(a[1], b[1]))
-               for a in runs[workers[0]] for b in runs[workers[1]] if abs(a[0] - b[0]) < 0.00015)
+               for a in runs[workers[0]]
+               for b in other[bisect.bisect_left(starts, a[0] - 0.00015):bisect.bisect_right(starts, a[0] + 0.00015)])
 gaps = [n[0] - p[3] for p, n in zip(pairs, pairs[1:]) if 0 < n[0] - p[3] < 0.0005]
 if len(pairs) > 1 and gaps:
     span = t1 - t0

@@ -63,7 +63,7 @@ pub(crate) const FLAG_PENDING: u32 = 16;
 /// classify4: that update alone (a flush), no classification stored.
 pub(crate) const FLAG_UPDATE_ONLY: u32 = 32;
 /// The frame has no mask and the mask buffer is cleared (glsl/common.glsl
-/// `load_mask_if_any`): learn4 and replace4 skip its loads.
+/// `load_mask_if_any`): learn4 and replace4 do not load it.
 pub(crate) const FLAG_NO_MASK: u32 = 64;
 
 impl Push {
