@@ -66,6 +66,10 @@ pub struct EngineConfig {
     /// Never use the 64-bit-store shader variants, even where the device
     /// has `shaderInt64` (same results; for comparison and tests).
     pub disable_int64: bool,
+    /// On a CPU device, still copy frames in and outputs out through
+    /// staging buffers, as on a GPU, instead of writing and reading the
+    /// device's buffers directly (same results; tests the GPU's path).
+    pub copy_frames: bool,
 }
 
 /// The annealing kernel an engine uses (both compute the same function;
@@ -75,7 +79,7 @@ pub enum AnnealChoice {
     /// Per-invocation tiles on CPU devices, shared-memory rows on GPUs.
     #[default]
     Auto,
-    /// glsl/anneal_tiles.comp: each invocation alone on a tile 16 pixels
+    /// glsl/anneal_tiles.comp: each invocation alone on a tile 20 pixels
     /// wide, as tall as the frame size makes best (`vk::pipeline::tile_rows`).
     Tiles,
     /// glsl/anneal.comp (or anneal_portable.comp without subgroups):
@@ -110,10 +114,11 @@ pub(crate) struct Context {
     pub use_subgroup: bool,
     /// The INT64 shader variants are in use (`EngineConfig::disable_int64`).
     pub int64: bool,
-    /// A CPU device (lavapipe), whose device memory is host memory: streams
-    /// write frames into and read outputs from their device buffers
-    /// directly, without copies (src/stream.rs `Stream::direct`).
-    pub host_memory: bool,
+    /// Streams write frames into and read outputs from their device
+    /// buffers directly, without copies (src/stream.rs `Stream::direct`):
+    /// on a CPU device (lavapipe: device memory is host memory) unless
+    /// `EngineConfig::copy_frames`.
+    pub direct_frames: bool,
     /// The CPU threads a CPU device runs a dispatch on, taken as the host's
     /// available parallelism (llvmpipe starts one thread per CPU); 0 for a
     /// GPU. Only the tiles kernel's tile height depends on it
@@ -355,7 +360,7 @@ impl Engine {
             },
             use_subgroup,
             int64,
-            host_memory,
+            direct_frames: host_memory && !config.copy_frames,
             cpu_threads,
             owns_device,
             batch_fence: Mutex::new(batch_fence),
@@ -386,6 +391,13 @@ impl Engine {
     /// created the device, and `EngineConfig::disable_int64` is off).
     pub fn uses_int64(&self) -> bool {
         self.ctx.int64
+    }
+
+    /// Whether streams write frames into and read outputs from the
+    /// device's buffers directly (a CPU device without
+    /// `EngineConfig::copy_frames`), rather than through staging copies.
+    pub fn direct_frames(&self) -> bool {
+        self.ctx.direct_frames
     }
 
     /// Whether the annealing stage uses subgroup shuffles.

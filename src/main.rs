@@ -215,7 +215,8 @@ fn main() -> ExitCode {
     }
 }
 
-/// `--device`, `--no-subgroups`, `--no-int64` and `--anneal`, shared by `run` and `bench`.
+/// `--device`, `--no-subgroups`, `--no-int64`, `--anneal` and `--copy-frames`,
+/// shared by `run` and `bench`.
 #[derive(Args)]
 struct EngineArgs {
     /// Device index or part of its name (see `riskseg devices`).
@@ -230,6 +231,10 @@ struct EngineArgs {
     /// Annealing kernel: auto (tiles on CPU devices, rows on GPUs), tiles or rows.
     #[arg(long, value_enum, default_value_t = AnnealArg::Auto)]
     anneal: AnnealArg,
+    /// On a CPU device, copy frames and outputs through staging buffers as
+    /// on a GPU (same results).
+    #[arg(long)]
+    copy_frames: bool,
 }
 
 impl From<EngineArgs> for cli::run::EngineOptions {
@@ -239,6 +244,7 @@ impl From<EngineArgs> for cli::run::EngineOptions {
             no_subgroups: a.no_subgroups,
             no_int64: a.no_int64,
             anneal: a.anneal.into(),
+            copy_frames: a.copy_frames,
         }
     }
 }

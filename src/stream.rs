@@ -258,7 +258,7 @@ pub struct Stream {
     frame_index: u64,
     /// Whether frames record GPU timestamps ([`Stream::set_timings`]).
     timings: bool,
-    /// On a CPU device (lavapipe, `Context::host_memory`) the frame and
+    /// On a CPU device (lavapipe, `Context::direct_frames`) the frame and
     /// mask buffers are host-visible and the host writes them directly,
     /// and learning writes the output into the mapped readback buffer: no
     /// upload or readback copy, no transfer barrier. On a GPU the shaders
@@ -485,7 +485,7 @@ impl Stream {
             count: 0,
             frame_index: 0,
             timings: true,
-            direct: ctx.host_memory,
+            direct: ctx.direct_frames,
             deferred: None,
             deferred_before: None,
             tile_rows,

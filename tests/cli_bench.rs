@@ -90,7 +90,17 @@ fn frames_of_a_folder_resized_and_several_streams() {
 
 #[test]
 fn text_table() {
-    let o = run(&["bench", "--size", "24x16", "--frames", "2", "--warmup", "0"]);
+    // Through the staging copies a GPU uses (`--copy-frames`).
+    let o = run(&[
+        "bench",
+        "--size",
+        "24x16",
+        "--frames",
+        "2",
+        "--warmup",
+        "0",
+        "--copy-frames",
+    ]);
     let (stdout, stderr) = texts(&o);
     assert!(o.status.success(), "{stderr}");
     assert!(stdout.contains("fps"), "{stdout}");

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{seed, Rng};
-use riskseg::{Error, FrameInput, Params, PixelFormat, FRAMES_IN_FLIGHT};
+use riskseg::{EngineConfig, Error, FrameInput, Params, PixelFormat, FRAMES_IN_FLIGHT};
 
 fn convert(rgb: &[u8], w: usize, h: usize, format: PixelFormat, pad: usize) -> (Vec<u8>, usize) {
     let bpp = format.bytes_per_pixel();
@@ -211,4 +211,76 @@ fn frames_in_flight_match_one_at_a_time() {
     }
     assert_eq!(two.model().unwrap(), one.model().unwrap());
     common::assert_no_validation_errors(&engine);
+}
+
+/// The GPU's frame path, staging copies in and out (forced on the CPU
+/// device by `EngineConfig::copy_frames`), gives bit for bit what direct
+/// frames give: with masks, two frames in flight, timings on and off, a
+/// width that is a multiple of 4 and one that is not. Synchronization
+/// validation checks the copies' barriers.
+#[test]
+fn copied_frames_match_direct_frames() {
+    let mut rng = Rng::new(seed("copied_frames_match_direct_frames"));
+    let direct = common::engine();
+    let copied = common::engine_config(EngineConfig {
+        copy_frames: true,
+        ..EngineConfig::validated()
+    });
+    if direct.device_info().device_type == "CPU" {
+        assert!(
+            direct.direct_frames(),
+            "a CPU device writes frames directly"
+        );
+    }
+    assert!(!copied.direct_frames(), "copy_frames forces the copies");
+    let params = Params::default();
+    for (w, h) in [(48usize, 20usize), (23, 7)] {
+        let mut a = direct.create_stream(w as u32, h as u32, &params).unwrap();
+        let mut b = copied.create_stream(w as u32, h as u32, &params).unwrap();
+        let frames: Vec<Vec<u8>> = (0..8)
+            .map(|_| {
+                let base = (rng.next_u64() % 200) as u8;
+                (0..w * h * 3)
+                    .map(|_| base + (rng.next_u64() % 40) as u8)
+                    .collect()
+            })
+            .collect();
+        let masks: Vec<Option<Vec<u8>>> = (0..frames.len())
+            .map(|t| {
+                (t % 3 == 1).then(|| {
+                    (0..w * h)
+                        .map(|_| (rng.next_u64() % 5 == 0) as u8)
+                        .collect()
+                })
+            })
+            .collect();
+        let input = |t: usize| FrameInput {
+            data: &frames[t],
+            stride: 3 * w,
+            format: PixelFormat::Rgb8,
+            known: masks[t].as_deref(),
+            timestamp_ns: t as u64,
+        };
+        let mut want = Vec::new();
+        for t in 0..frames.len() {
+            a.set_timings(t % 2 == 0);
+            let mut out = vec![f32::NAN; w * h];
+            a.submit_input(&input(t)).unwrap();
+            a.wait(&mut out).unwrap();
+            want.push(out);
+        }
+        b.submit_input(&input(0)).unwrap();
+        for (t, want) in want.iter().enumerate() {
+            b.set_timings(t % 3 != 0);
+            if t + 1 < frames.len() {
+                b.submit_input(&input(t + 1)).unwrap();
+            }
+            let mut out = vec![f32::NAN; w * h];
+            assert_eq!(b.wait_output(&mut out).unwrap().sequence, t as u64);
+            assert_eq!(&out, want, "{w}x{h} frame {t}");
+        }
+        assert_eq!(b.model().unwrap(), a.model().unwrap(), "{w}x{h} model");
+    }
+    common::assert_no_validation_errors(&direct);
+    common::assert_no_validation_errors(&copied);
 }

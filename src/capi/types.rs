@@ -302,6 +302,7 @@ impl riskseg_engine_config {
             disable_subgroups: self.disable_subgroups != 0,
             anneal: Default::default(),
             disable_int64: false,
+            copy_frames: false,
         })
     }
 }

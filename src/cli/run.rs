@@ -66,7 +66,7 @@ pub struct RunOptions {
 
 /// `--device N|NAME`.
 /// The engine choices `run` and `bench` share (`--device`,
-/// `--no-subgroups`, `--no-int64`, `--anneal`).
+/// `--no-subgroups`, `--no-int64`, `--anneal`, `--copy-frames`).
 #[derive(Clone, Debug, Default)]
 pub struct EngineOptions {
     /// `N` or part of a device name.
@@ -77,6 +77,8 @@ pub struct EngineOptions {
     pub no_int64: bool,
     /// Which annealing kernel.
     pub anneal: riskseg::AnnealChoice,
+    /// Copy frames through staging buffers on a CPU device too.
+    pub copy_frames: bool,
 }
 
 impl EngineOptions {
@@ -90,6 +92,7 @@ impl EngineOptions {
             disable_subgroups: self.no_subgroups,
             anneal: self.anneal,
             disable_int64: self.no_int64,
+            copy_frames: self.copy_frames,
         }
     }
 }
