@@ -4,8 +4,9 @@
 # machines: a CUDA image, nothing outside reachable), into .gpu/ (ignored
 # by git; the device call carries it):
 #   .gpu/bin/riskseg                    the release binary
-#   .gpu/bin/stages, .gpu/bin/coherence the test binaries of tests/stages.rs
-#                                       and tests/coherence.rs (release)
+#   .gpu/bin/{stages,coherence,io}     the test binaries of tests/stages.rs,
+#                                       tests/coherence.rs and tests/io.rs
+#                                       (release)
 #   .gpu/deb/*.deb                      Debian 12's Vulkan loader, the GL
 #                                       dispatch libraries NVIDIA's Vulkan
 #                                       driver links to (the device tool's
@@ -26,7 +27,7 @@ mkdir -p "$B/bin" "$B/deb"
 cargo build --release --quiet
 cp target/release/riskseg "$B/bin/"
 # The test executables, named by cargo's JSON messages.
-cargo test --release --no-run --test stages --test coherence --message-format=json 2>/dev/null |
+cargo test --release --no-run --test stages --test coherence --test io --message-format=json 2>/dev/null |
     python3 -c '
 import json, shutil, sys
 for line in sys.stdin:
@@ -34,7 +35,7 @@ for line in sys.stdin:
     if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["kind"] == ["test"]:
         shutil.copy(m["executable"], sys.argv[1] + "/" + m["target"]["name"])
 ' "$B/bin"
-for t in stages coherence; do
+for t in stages coherence io; do
     [ -x "$B/bin/$t" ] || { echo "gpu_bundle: no test binary for $t" >&2; exit 1; }
 done
 
@@ -44,6 +45,6 @@ done
     vulkan-validationlayers 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
 ls "$B"/deb/libvulkan1_*.deb "$B"/deb/vulkan-validationlayers_*.deb >/dev/null
 
-echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl build.rs Cargo.toml tests/stages.rs tests/coherence.rs || echo +dirty)" >"$B/commit"
+echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl build.rs Cargo.toml tests/stages.rs tests/coherence.rs tests/io.rs || echo +dirty)" >"$B/commit"
 du -sh "$B"
 echo "gpu_bundle: $B ready ($(cat "$B/commit")); carry it to the device and run scripts/gpu.sh"
