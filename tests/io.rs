@@ -154,6 +154,34 @@ fn timings_can_be_turned_off_without_changing_the_output() {
     common::assert_no_validation_errors(&engine);
 }
 
+/// `n` random RGB8 frames of `w` × `h`, each around its own gray level,
+/// and a known-pixel mask on every third frame, different each time.
+fn frames_and_masks(
+    rng: &mut Rng,
+    w: usize,
+    h: usize,
+    n: usize,
+) -> (Vec<Vec<u8>>, Vec<Option<Vec<u8>>>) {
+    let frames: Vec<Vec<u8>> = (0..n)
+        .map(|_| {
+            let base = (rng.next_u64() % 200) as u8;
+            (0..w * h * 3)
+                .map(|_| base + (rng.next_u64() % 40) as u8)
+                .collect()
+        })
+        .collect();
+    let masks = (0..n)
+        .map(|t| {
+            (t % 3 == 1).then(|| {
+                (0..w * h)
+                    .map(|_| (rng.next_u64() % 5 == 0) as u8)
+                    .collect()
+            })
+        })
+        .collect();
+    (frames, masks)
+}
+
 /// Frames submitted two at a time give, bit for bit, what frames processed
 /// one at a time give: each frame in flight has its own input, mask and
 /// output buffers (on lavapipe, host-written frame and mask buffers of its
@@ -166,24 +194,7 @@ fn frames_in_flight_match_one_at_a_time() {
     let params = Params::default();
     let mut one = engine.create_stream(w as u32, h as u32, &params).unwrap();
     let mut two = engine.create_stream(w as u32, h as u32, &params).unwrap();
-    let frames: Vec<Vec<u8>> = (0..9)
-        .map(|_| {
-            let base = (rng.next_u64() % 200) as u8;
-            (0..w * h * 3)
-                .map(|_| base + (rng.next_u64() % 40) as u8)
-                .collect()
-        })
-        .collect();
-    // A known-pixel mask on every third frame, different each time.
-    let masks: Vec<Option<Vec<u8>>> = (0..frames.len())
-        .map(|t| {
-            (t % 3 == 1).then(|| {
-                (0..w * h)
-                    .map(|_| (rng.next_u64() % 5 == 0) as u8)
-                    .collect()
-            })
-        })
-        .collect();
+    let (frames, masks) = frames_and_masks(&mut rng, w, h, 9);
     let input = |t: usize| FrameInput {
         data: &frames[t],
         stride: 3 * w,
@@ -237,23 +248,7 @@ fn copied_frames_match_direct_frames() {
     for (w, h) in [(48usize, 20usize), (23, 7)] {
         let mut a = direct.create_stream(w as u32, h as u32, &params).unwrap();
         let mut b = copied.create_stream(w as u32, h as u32, &params).unwrap();
-        let frames: Vec<Vec<u8>> = (0..8)
-            .map(|_| {
-                let base = (rng.next_u64() % 200) as u8;
-                (0..w * h * 3)
-                    .map(|_| base + (rng.next_u64() % 40) as u8)
-                    .collect()
-            })
-            .collect();
-        let masks: Vec<Option<Vec<u8>>> = (0..frames.len())
-            .map(|t| {
-                (t % 3 == 1).then(|| {
-                    (0..w * h)
-                        .map(|_| (rng.next_u64() % 5 == 0) as u8)
-                        .collect()
-                })
-            })
-            .collect();
+        let (frames, masks) = frames_and_masks(&mut rng, w, h, 8);
         let input = |t: usize| FrameInput {
             data: &frames[t],
             stride: 3 * w,
