@@ -391,6 +391,13 @@ const TEXEL_BINDING_ORDER: [(Buf, vk::Format); TEXEL_BINDINGS as usize] = [
     (Buf::Slots, U1),
 ];
 
+/// Loop passes a SIMD group of a CPU device may make in one dispatch:
+/// llvmpipe ends every loop of a shader after 65,535 passes in all
+/// (gallivm's `LP_MAX_TGSI_LOOP_ITERATIONS`, one count shared by all
+/// loops), silently, so a loop whose length comes from data must stay
+/// well under that (`Stream::replace_groups`).
+pub(crate) const CPU_LOOP_PASSES: u32 = 32_768;
+
 fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
     match buf {
         // Rounded to whole quads: the annealing kernel's scalar stores go
@@ -1410,15 +1417,24 @@ impl Stream {
 
     /// Workgroups of replace4.comp's fixed grid. A CPU device: one per
     /// thread, since llvmpipe gives each thread an equal run of workgroups
-    /// and the list is short (0.1–4 % of highway's quads once the model has
-    /// formed). A GPU: enough for every quad of a first frame, capped.
+    /// and the list is usually short (0.1–4 % of highway's quads once the
+    /// model has formed); more where a list of every quad would exceed
+    /// [`CPU_LOOP_PASSES`] in a SIMD group, in a multiple of the threads.
+    /// A GPU: enough for every quad of a first frame, capped.
     fn replace_groups(&self) -> u32 {
         let ctx = &self.ctx;
-        if ctx.cpu_threads > 0 {
-            return ctx.cpu_threads;
-        }
         let quads = (self.npix() / 4) as u32;
-        quads.div_ceil(ctx.pipelines.workgroup).clamp(1, 1024)
+        let wg = ctx.pipelines.workgroup;
+        if ctx.cpu_threads > 0 {
+            let t = ctx.cpu_threads;
+            // Passes per list entry: the walk's, the mask load's (0 or 1 and
+            // one with every lane off) and the slot loop's (k and one more).
+            let per_entry = self.params.k + 4;
+            let entries = (CPU_LOOP_PASSES / per_entry).max(1);
+            let groups = quads.div_ceil(wg.saturating_mul(entries)).max(1);
+            return groups.div_ceil(t).saturating_mul(t);
+        }
+        quads.div_ceil(wg).clamp(1, 1024)
     }
 
     /// Whether learning defers its weight update to the next frame's

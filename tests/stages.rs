@@ -423,3 +423,62 @@ fn validation_canary_records_errors() {
         "drain empties the record"
     );
 }
+
+/// Learning where every quad is listed for replacement and every pixel
+/// uses all k = 16 slots, at 1920×1080: replace4's walk of the list is the
+/// longest loop any shader runs (on a CPU device, over 4,000 list entries
+/// per SIMD group with a 17-pass slot loop each), and llvmpipe ends a
+/// shader's loops after 65,535 passes in all (its loop limiter), so the
+/// grid must keep every SIMD group's share under that.
+#[test]
+fn learn_replaces_every_quad_of_a_full_model() {
+    let mut rng = Rng::new(seed("learn_replaces_every_quad_of_a_full_model"));
+    let engine = common::engine();
+    let (w, h) = (1920u32, 1080u32);
+    let n = (w * h) as usize;
+    let params = Params {
+        k: 16,
+        learning: Learning::Traditional,
+        ..Params::default()
+    };
+    let k = params.k as usize;
+    let mut s = engine.create_stream(w, h, &params).unwrap();
+    s.set_frame_index(1_000);
+    let frame = blocky_frame(&mut rng, w, h);
+    let mut model = Model::empty(n, k);
+    for (j, (pr, wt)) in model.protos.iter_mut().zip(&mut model.weights).enumerate() {
+        *pr = (j as u32).wrapping_mul(2_654_435_761) & 0x00FF_FFFF | OCCUPIED;
+        *wt = rng.unit();
+    }
+    // A winner but no active net anywhere: every pixel replaces a prototype.
+    let aux: Vec<u8> = (0..n).map(|p| reference::AUX_HAS | (p % k) as u8).collect();
+    let pb: Vec<f32> = (0..n).map(|_| rng.unit()).collect();
+    let known = vec![0u32; n.div_ceil(32)];
+    s.write_buffer(Buf::Frame, &to_bytes_u32(&frame)).unwrap();
+    s.set_model(&model).unwrap();
+    s.write_buffer(Buf::Aux, &aux).unwrap();
+    s.write_buffer(s.final_state(), &to_bytes_f32(&pb)).unwrap();
+    s.write_buffer(Buf::Mask, &to_bytes_u32(&known)).unwrap();
+    s.run_stages(&[Stage::Learn]).unwrap();
+    let count = u32::from_le_bytes(
+        s.read_buffer(Buf::ReplaceCount).unwrap()[..4]
+            .try_into()
+            .unwrap(),
+    );
+    assert_eq!(count as usize, n / 4, "every quad listed");
+    let got = s.model().unwrap();
+    let mode = learn::FrameLearning::for_frame(&params, 1_000);
+    learn::learn(&frame, &pb, &aux, &known, &mut model, &params, mode);
+    let wrong = (0..n * k)
+        .filter(|&j| got.protos[j] != model.protos[j])
+        .count();
+    assert_eq!(wrong, 0, "prototypes differ in {wrong} of {} slots", n * k);
+    assert!(
+        got.weights
+            .iter()
+            .zip(&model.weights)
+            .all(|(g, r)| g.to_bits() == r.to_bits()),
+        "weights differ"
+    );
+    common::assert_no_validation_errors(&engine);
+}

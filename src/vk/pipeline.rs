@@ -23,6 +23,10 @@ const _: () = assert!(std::mem::size_of::<crate::stages::Push>() == PUSH_SIZE as
 /// the tile height is chosen per frame size ([`tile_rows`]).
 pub const TILE_STEPS: u32 = 4;
 pub const TILE_W: u32 = 20;
+/// The tallest tile: its row loop makes a quarter as many passes, well
+/// under the 65,535 llvmpipe allows a SIMD group's loops in all
+/// (`stream::CPU_LOOP_PASSES`).
+pub const MAX_TILE_ROWS: u32 = 65_536;
 
 /// The tile height of glsl/anneal_tiles.comp for a `width` × `height`
 /// frame, in workgroups of `workgroup` tiles, on a device that runs a
@@ -52,6 +56,7 @@ pub fn tile_rows(width: u32, height: u32, workgroup: u32, threads: u32) -> u32 {
         )
     };
     (1..=height.div_ceil(4))
+        .filter(|&n| height.div_ceil(n).next_multiple_of(4) <= MAX_TILE_ROWS)
         .map(walk)
         .min()
         .map_or(4, |(_, _, rows)| rows)
@@ -355,6 +360,11 @@ mod tests {
                 // No tile row past the frame.
                 assert!(rows < h + 4, "{w}x{h}, {threads} threads: {rows}");
             }
+        }
+        // A frame taller than the loop limit allows one tile to be.
+        for threads in [0, 2] {
+            let rows = tile_rows(4, 4_000_000, 8, threads);
+            assert!(rows <= MAX_TILE_ROWS && rows % 4 == 0, "{rows}");
         }
         // The documented choices (docs/algorithm.md §1).
         assert_eq!(tile_rows(320, 240, 8, 2), 240);
