@@ -121,8 +121,9 @@ pub(crate) struct Context {
     pub direct_frames: bool,
     /// The CPU threads a CPU device runs a dispatch on, taken as the host's
     /// available parallelism (llvmpipe starts one thread per CPU); 0 for a
-    /// GPU. Only the tiles kernel's tile height depends on it
-    /// (`vk::pipeline::tile_rows`), never a result.
+    /// GPU. The dispatches' shapes and the tiles kernel's tile height
+    /// depend on it (`vk::command::dispatch_size`, `vk::pipeline::tile_rows`,
+    /// `Stream::replace_groups`), never a result.
     pub cpu_threads: u32,
     /// False for a caller's device: riskseg destroys only what it made.
     pub owns_device: bool,

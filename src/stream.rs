@@ -258,11 +258,12 @@ pub struct Stream {
     frame_index: u64,
     /// Whether frames record GPU timestamps ([`Stream::set_timings`]).
     timings: bool,
-    /// On a CPU device (lavapipe, `Context::direct_frames`) the frame and
-    /// mask buffers are host-visible and the host writes them directly,
-    /// and learning writes the output into the mapped readback buffer: no
-    /// upload or readback copy, no transfer barrier. On a GPU the shaders
-    /// keep device-local buffers and the copies.
+    /// With `Context::direct_frames` (a CPU device such as lavapipe, unless
+    /// `EngineConfig::copy_frames`) the frame and mask buffers are
+    /// host-visible and the host writes them directly, and learning writes
+    /// the output into the mapped readback buffer: no upload or readback
+    /// copy, no transfer barrier. Otherwise (a GPU) the shaders keep
+    /// device-local buffers and the copies.
     direct: bool,
     /// The weight update of the last frame, not yet applied (quad path):
     /// learning leaves it to the next frame's classification, which reads
