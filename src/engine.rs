@@ -233,9 +233,10 @@ impl Engine {
 
     /// Creates an engine on the caller's Vulkan objects, owning none of
     /// them: riskseg makes its buffers, pipelines and command pools on
-    /// `device` and submits to `queue` (in [`crate::Stream::submit`]) or
+    /// `device` and submits to `queue` whenever it runs work of its own
+    /// (stream creation, frames, batches, model reads and writes), or
     /// records into the caller's command buffers
-    /// ([`crate::Stream::record_into`]).
+    /// ([`crate::Stream::record_into`], which never submits).
     ///
     /// # Safety
     /// The handles must be valid, belong together, and outlive the engine

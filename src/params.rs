@@ -21,10 +21,10 @@ pub enum Learning {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Criterion {
     /// Evict the prototype least likely background (smallest w_i), as
-    /// Culibrk's released code does. Default.
+    /// Culibrk's released code does.
     LeastBackground,
     /// Paper eq. 3 as printed: the criterion is smallest at w = 0.5, so the
-    /// half-learned prototype (smallest |w_i − 0.5|) is evicted.
+    /// half-learned prototype (smallest |w_i − 0.5|) is evicted. Default.
     PaperEq3,
 }
 

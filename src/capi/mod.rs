@@ -415,10 +415,12 @@ pub unsafe extern "C" fn riskseg_engine_create(
 /// `synchronization2` enabled (VkPhysicalDeviceVulkan13Features, or
 /// VK_KHR_synchronization2 and its feature struct); `queue_family`
 /// supports compute. riskseg submits to `queue` only in
-/// `riskseg_stream_process` and `riskseg_stream_submit`: the caller must
-/// not use the queue from another thread during those calls (Vulkan's
-/// external synchronization of queues). `riskseg_stream_record` never
-/// submits.
+/// `riskseg_stream_create`, `riskseg_stream_process`,
+/// `riskseg_stream_submit`, `riskseg_stream_submit2`,
+/// `riskseg_engine_process_batch`, `riskseg_stream_save_model` and
+/// `riskseg_stream_load_model`: the caller must not use the queue from
+/// another thread during those calls (Vulkan's external synchronization
+/// of queues). `riskseg_stream_record` never submits.
 ///
 /// Thread-safe.
 ///
