@@ -79,7 +79,8 @@ void main() {
     }
 
     // b = w_spat/D and w_stat/D for each count of coupled neighbors, D =
-    // w_stat + w_spat·count: a = stat·(w_stat/D), as in the reference.
+    // w_stat + w_spat·count: a = stat·(w_stat/D), one rounding away from
+    // the reference's w_stat·stat/D (within the tests' 2e-5).
     float bn_of[5];
     float ws_of[5];
     [[unroll]] for (int n = 0; n < 5; ++n) {

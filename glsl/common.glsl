@@ -41,7 +41,7 @@ const uint FLAG_POSTERIOR = 4u;  // new prototypes take max(w_new, p(b))
 const uint FLAG_CALIBRATE = 8u; // calibrate the output p(obstacle)
 // classify4: first apply the previous frame's deferred weight update (its
 // p(b) in src, its aux, the learning fields of this push), storing the
-// weights (src/stream.rs `Stream::pending`).
+// weights (src/stream.rs `Stream::deferred`).
 const uint FLAG_PENDING = 16u;
 // classify4: that update alone, no classification stored (a flush).
 const uint FLAG_UPDATE_ONLY = 32u;
@@ -63,10 +63,12 @@ layout(std430, set = 0, binding = 1) buffer Protos { uint protos[]; };
 layout(std430, set = 0, binding = 3) buffer Bits { uint bits[]; };
 layout(std430, set = 0, binding = 5) buffer Src { float src[]; };
 #ifdef QUAD
-// Quad shaders (classify4, learn4): one invocation per four consecutive
-// pixels, storing four values with one vec4 store where it can (on
-// lavapipe every store instruction runs a per-lane loop, whatever its
-// width). Used only when the pixel count is a multiple of 4.
+// Quad shaders (classify4, learn4, replace4, edges4): one invocation per
+// four consecutive pixels (edges4: per word of edge bits), storing four
+// values with one vec4 store where it can (on lavapipe every store
+// instruction runs a per-lane loop, whatever its width); used only when
+// the pixel count is a multiple of 4. The tiles kernel takes the vec4
+// views for its stores at any size (the state buffers are whole quads).
 layout(std430, set = 0, binding = 2) buffer Weights { vec4 weights4[]; };
 layout(std430, set = 0, binding = 4) buffer Stat { vec4 stat4[]; };
 layout(std430, set = 0, binding = 6) buffer Dst { vec4 dst4[]; };
@@ -113,8 +115,9 @@ layout(std430, set = 0, binding = 10) buffer ReplaceCount { uint replace_count; 
 layout(std430, set = 0, binding = 11) buffer Slots { uint slots4[]; };
 
 // The same buffers as read-only storage texel buffers (src/stream.rs
-// TEXEL_VIEWS): every load goes through these, every store through the
-// storage buffers above. On lavapipe an image load is a quarter of the
+// TEXEL_VIEWS, bound in TEXEL_BINDING_ORDER): every load but the
+// replacement list's and count's (replace4) goes through these, every
+// store through the storage buffers above. On lavapipe an image load is a quarter of the
 // cost of a storage-buffer load, which runs a per-lane loop with a branch
 // per lane (docs/performance.md). A shader never loads a value it stored
 // in the same dispatch.

@@ -2,7 +2,8 @@
 // Stage 4: conditional (eq. 9) or traditional (eq. 2) learning and prototype
 // replacement. Reads the final annealed p(b) from `src` and writes the
 // output p(obstacle) = 1 - p(b), calibrated, into `dst`, the state buffer annealing no
-// longer needs. Twin: src/reference/learn.rs.
+// longer needs (direct frames: the slot's readback buffer, set 3). Twin:
+// src/reference/learn.rs.
 #include "common.glsl"
 
 // Clip of the calibration's logit (src/reference/learn.rs CALIB_CLIP).

@@ -9,7 +9,7 @@
 // of the quads once the model has formed) to a list; replace4.comp learns
 // those quads whole. Every other pixel's weights are updated by the next
 // frame's classify4.comp, which reads the model anyway (or by a flush,
-// src/stream.rs `Stream::pending`). On lavapipe both sides of an if run,
+// src/stream.rs `Stream::apply_deferred`). On lavapipe both sides of an if run,
 // so the victim search and the replacement stores cost every quad when
 // done here (docs/performance.md).
 //

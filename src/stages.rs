@@ -10,14 +10,19 @@ use crate::vk::command::dispatch_size;
 /// The four stages, in pipeline order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
-    /// Scharr-weighted Sobel and edge flags (`glsl/edges.comp`).
+    /// Scharr-weighted Sobel and edge flags (`glsl/edges4.comp` where the
+    /// width is a multiple of 4, else `glsl/edges.comp`).
     Edges,
-    /// BNN classification (`glsl/classify.comp`).
+    /// BNN classification (`glsl/classify4.comp` where the pixel count is
+    /// a multiple of 4, else `glsl/classify.comp`).
     Classify,
-    /// k_max annealing steps (`glsl/anneal.comp` with subgroup shuffles, or
+    /// k_max annealing steps (on CPU devices `glsl/anneal_tiles.comp`; on
+    /// GPUs `glsl/anneal.comp` with subgroup shuffles, or
     /// `glsl/anneal_portable.comp`; both include `glsl/anneal.glsl`).
     Anneal,
-    /// Conditional or traditional learning (`glsl/learn.comp`).
+    /// Conditional or traditional learning (`glsl/learn4.comp` and
+    /// `glsl/replace4.comp` where the pixel count is a multiple of 4, else
+    /// `glsl/learn.comp`).
     Learn,
 }
 

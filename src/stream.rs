@@ -74,8 +74,8 @@ const ALL_BUFS: [Buf; 12] = [
 /// Per-stage GPU time of one frame, in milliseconds, from timestamps.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Timings {
-    /// Frame upload copy (and the edge-bit clear where the width is not a
-    /// multiple of 4).
+    /// The upload copies and the fills before the shaders (mask, edge bits
+    /// where the width is not a multiple of 4, replacement count).
     pub upload_ms: f64,
     /// Edges.
     pub edges_ms: f64,
@@ -1488,7 +1488,8 @@ impl Stream {
     }
 
     /// The push constants of a frame learning in `mode`, with this
-    /// stream's tile height and the device's thread count.
+    /// stream's tile height (the thread count reaches the shaders as
+    /// `gl_NumWorkGroups.z`, `vk::command::dispatch_size`).
     fn push(&self, mode: FrameLearning) -> Push {
         let mut push = Push::new(&self.params, self.width, self.height, mode);
         push.tile_rows = self.tile_rows;

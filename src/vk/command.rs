@@ -30,8 +30,8 @@ pub const PREVIOUS_FRAME: Hazard = Hazard {
     ),
 };
 
-/// Upload copy and bit-field clear before the shaders read or atomically
-/// update them.
+/// Upload copies and the mask, edge-bit and replacement-count fills before
+/// the shaders read them or atomically update the count.
 pub const UPLOAD_TO_COMPUTE: Hazard = Hazard {
     src_stage: S::from_raw(S::COPY.as_raw() | S::CLEAR.as_raw()),
     src_access: A::TRANSFER_WRITE,
@@ -149,8 +149,8 @@ pub const WG_CHUNK: u32 = 4;
 /// `workgroup_index`) and return past the work.
 ///
 /// llvmpipe gives thread z the slab of groups with that z; its rows of X
-/// groups (`WG_CHUNK`, fewer for a small dispatch) are chunks z, z + T, … of
-/// the frame. A GPU gets T = 1 and X as large as the limit allows (the
+/// groups (`WG_CHUNK`, fewer for a small dispatch, more where Y would pass
+/// the device's limit) are chunks z, z + T, … of the frame. A GPU gets T = 1 and X as large as the limit allows (the
 /// identity order, folded into y). The caller keeps the total within
 /// `max[0]·max[1]` (`Stream::new`).
 pub fn dispatch_size(items: u32, workgroup: u32, threads: u32, max: [u32; 3]) -> [u32; 3] {

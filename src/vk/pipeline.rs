@@ -1,5 +1,5 @@
 //! Shader modules, the one descriptor-set layout and pipeline layout all
-//! stages share, and the four compute pipelines.
+//! stages share, and the compute pipelines of the four stages.
 
 use ash::vk;
 
@@ -366,7 +366,8 @@ mod tests {
             let rows = tile_rows(4, 4_000_000, 8, threads);
             assert!(rows <= MAX_TILE_ROWS && rows % 4 == 0, "{rows}");
         }
-        // The documented choices (docs/algorithm.md §1).
+        // The choices docs/algorithm.md §1 gives (240, 1080), and a GPU's
+        // (taken as 256 threads).
         assert_eq!(tile_rows(320, 240, 8, 2), 240);
         assert_eq!(tile_rows(1920, 1080, 8, 2), 1080);
         assert_eq!(tile_rows(1920, 1080, 8, 0), 52);
