@@ -2,8 +2,8 @@
 # A/B timing of two riskseg binaries on this machine, alternating A B A B …
 # so that both see the same drift of a shared VM (docs/performance.md,
 # "What each optimization moved"). Prints every run, then the medians of
-# fps and of each stage's GPU ms; compare a stage by its ratio to a stage
-# neither binary changed.
+# fps and of the GPU ms of edges, classify, anneal, learn and the total;
+# compare a stage by its ratio to a stage neither binary changed.
 #
 #   scripts/ab.sh BIN_A BIN_B [ROUNDS=4] [SIZE=1920x1080] [FRAMES=8]
 #

@@ -2,9 +2,11 @@
 # The GPU measurement of docs/performance.md, in one run of under 10 minutes
 # on a machine with a Vulkan GPU (an H100 or H200 via the `device` tool):
 #   1. builds (release) with cargo, or, where there is no cargo (the device
-#      tool's machines), takes the binaries of scripts/gpu_bundle.sh from
-#      .gpu/ and installs the Vulkan loader and validation layer packages
-#      bundled there if the machine lacks them;
+#      tool's machines, or with GPU_BUNDLE=1), takes the binaries of
+#      scripts/gpu_bundle.sh from .gpu/; where the machine lacks them it
+#      installs the bundled Vulkan loader and GL dispatch libraries into /
+#      and unpacks the validation layer into .gpu/root, found through
+#      VK_LAYER_PATH (RISKSEG_BIN=PATH takes that binary instead of both);
 #   2. checks every stage against the CPU reference on the GPU, with the
 #      validation layer (tests/stages.rs, tests/coherence.rs), both
 #      annealing kernels included, and the frame path's staging copies and
@@ -15,12 +17,12 @@
 # Writes $OUT (default target/gpu) / {machine.txt, devices.json, tests.log,
 # bench_rows.json, bench_tiles.json} and prints the rows kernel's table.
 # Fails if the device picked is not a GPU, unless ALLOW_CPU=1 (a dry run on
-# lavapipe).
+# lavapipe). SKIP_TESTS=1 leaves out step 2.
 #
 #   scripts/gpu.sh                       # default sizes and frames
 #   SIZES="1920x1080:2000" scripts/gpu.sh
 #   device tool: scripts/gpu_bundle.sh here, then run "bash scripts/gpu.sh"
-#   with carry [".gpu"] (about 10 MB)
+#   with carry [".gpu"] (about 16 MB)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 

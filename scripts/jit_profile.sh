@@ -9,8 +9,10 @@
 # kind of instruction (moves to and from memory apart, 64-bit stores
 # apart), three sums: the texel gathers' instructions, the 64-bit stores,
 # and the short loops (the per-lane loops of llvmpipe's stores and
-# atomics), and the loops holding over 5 % of the samples.
-# Needs perf, gdb and permission to trace (root).
+# atomics), and the hottest loop of 61 to 2,999 instructions if it holds
+# over 5 % of the samples. Needs perf, gdb and permission to trace (root).
+# DATASET (highway) and OUT (target/perf, where jit.data, jit_ips.txt and
+# jit_dis.txt go) as for scripts/perf.sh.
 #
 #   scripts/jit_profile.sh [BIN=target/release/riskseg] [SIZE=1920x1080]
 #   RANK=1 FRAMES=6000 scripts/jit_profile.sh target/release/riskseg 320x240

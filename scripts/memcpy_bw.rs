@@ -3,7 +3,8 @@
 //! prints GB/s (10^9 bytes) as bytes copied and as bytes moved (read plus
 //! written, the way docs/performance.md counts a stage's traffic).
 //!
-//! Built and run by scripts/perf.sh: `rustc -O scripts/memcpy_bw.rs`.
+//! Built and run by scripts/perf.sh:
+//! `rustc -O --edition 2021 scripts/memcpy_bw.rs -o target/perf/memcpy_bw`.
 
 use std::time::Instant;
 

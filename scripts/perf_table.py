@@ -18,7 +18,9 @@ def stage_bytes(k, k_max, steps=4):
     anneal_steps_per_dispatch)."""
     dispatches = -(-k_max // steps)
     return {
-        "upload": 4 + 4 + 1 / 8 + 1 / 8,
+        # staging read 4, frame 4 and the mask clear 1/8 written (the
+        # edge-bit clear only where the width is not a multiple of 4)
+        "upload": 4 + 4 + 1 / 8,
         "edges": 4 + 1 / 8,
         # slots 1, frame 4, k prototypes and weights, the previous final
         # state 4 and aux 1 (the deferred weight update); weights 4k, stat 4,

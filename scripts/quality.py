@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Regenerates every number of docs/quality.md in one run on one machine.
 
-    python3 scripts/quality.py [--shared ../shared] [--bgslib] [--quick]
+    python3 scripts/quality.py [--shared ../shared] [--bgslib [--bgslib-python PY]] [--quick]
+
+(RISKSEG_BIN=PATH uses that binary instead of building one.)
 
 Runs, on each shared CDnet-layout dataset:
   * the OpenCV peers through shared/tools/bgbench.py peers (and BGSLibrary's
@@ -194,7 +196,8 @@ def main():
     ap.add_argument("--bgslib", action="store_true", help="also run BGSLibrary's peers")
     ap.add_argument("--bgslib-python", default="/tmp/bgsvenv/bin/python",
                     help="the interpreter set up per bgslib_peers.py's header")
-    ap.add_argument("--quick", action="store_true", help="default and two ablations only")
+    ap.add_argument("--quick", action="store_true",
+                    help="the default and ten ablations, no CPU-reference rows")
     args = ap.parse_args()
     if not os.environ.get("RISKSEG_BIN"):
         sh(["cargo", "build", "--release", "--bin", "riskseg"], cwd=ROOT)

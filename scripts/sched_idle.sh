@@ -14,8 +14,11 @@
 # the median difference of their end times; then, over every dispatch (a
 # run of each worker starting together), the median start and end skews
 # and the gap from one dispatch's last worker to the next dispatch, and
-# the busy time of the next two threads (lavapipe's queue thread, the
-# caller's).
+# the busy time of the two workers together (ms a second) and of the next
+# two threads (lavapipe's queue thread, the caller's). FRAMES (default
+# 1700) and DELAY (seconds before recording, default 9) as in the usage
+# above; DATASET (highway) and OUT (target/perf, where sched.data goes) as
+# for scripts/perf.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-target/release/riskseg}
