@@ -1,5 +1,5 @@
-//! What one memory instruction costs in a compute shader on the default
-//! Vulkan device: the probe behind docs/performance.md ("What lavapipe's
+//! What one memory instruction costs in a compute shader on the first
+//! Vulkan device the loader lists: the probe behind docs/performance.md ("What lavapipe's
 //! memory instructions cost"). Each kernel reads 10 u32 "prototypes" and
 //! 10 f32 "weights" per pixel (prototype-major, like the model) and writes
 //! one value, or read-modify-writes the 10 weights, through a different

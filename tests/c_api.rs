@@ -1,8 +1,8 @@
 //! The C API from C. The committed header is what cbindgen makes of
-//! src/capi/; the example (examples/c/detect.c) and the C tests
-//! (tests/c/) are built with the system C compiler against the shared and
-//! the static library, run on the default device (lavapipe in CI), and run
-//! again under valgrind.
+//! src/capi/; the example (examples/c/detect.c) is built with the system C
+//! compiler against the shared and the static library, the C tests
+//! (tests/c/) against the shared one; they run on the default device
+//! (lavapipe in CI), and again under valgrind.
 //!
 //! Needs `cc`, valgrind (set RISKSEG_SKIP_VALGRIND=1 to skip those runs)
 //! and, for the embedded-device test, the Vulkan headers (Debian:

@@ -25,7 +25,8 @@ fn check_object(r: &serde_json::Value, size: &str, frames: u64, streams: u64) {
     let fps = r["fps"].as_f64().unwrap();
     assert!(fps > 0.0 && fps.is_finite(), "{fps}");
     // k = 10 prototypes (RGBA8) and weights (f32): 80 B, plus the frame,
-    // p(b|v), two states, aux and the bit maps.
+    // p(b|v), two states, aux, the bit maps, the replacement list and the
+    // slot counts.
     let bpp = r["bytes_per_pixel"].as_f64().unwrap();
     assert!((90.0..110.0).contains(&bpp), "{bpp}");
     let gpu = &r["gpu_ms"];

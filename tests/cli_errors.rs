@@ -1,5 +1,5 @@
-//! Bad inputs to `riskseg run`: each gives a one-line error naming the file
-//! and the reason, a non-zero exit status, and leaves every output written
+//! Bad inputs to `riskseg run`: each gives a one-line error naming the
+//! file, folder or parameter and the reason, a non-zero exit status, and leaves every output written
 //! before it whole.
 
 mod cli_support;

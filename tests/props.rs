@@ -96,7 +96,8 @@ fn any_params() -> impl Strategy<Value = Params> {
     )
 }
 
-/// The documented range of every numeric field, independently of
+/// The documented range of every numeric field but the calibration pair
+/// (which `any_params` keeps at its defaults), independently of
 /// `Params::validate`: (name, value, lo, hi, lo excluded).
 fn ranges(p: &Params) -> Vec<(&'static str, f64, f64, f64, bool)> {
     vec![

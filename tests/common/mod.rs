@@ -1,5 +1,7 @@
 //! Test harness: engines with validation and synchronization validation,
-//! a validation canary, and a small deterministic RNG.
+//! the check that a test caused no validation error (the canary that
+//! proves errors are recorded is `tests/stages.rs`
+//! `validation_canary_records_errors`), and a small deterministic RNG.
 #![allow(dead_code)]
 
 use riskseg::{Engine, EngineConfig};
