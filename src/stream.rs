@@ -18,7 +18,7 @@ use crate::reference::Model;
 use crate::stages::{Dispatch, Push, Stage, FLAG_NO_MASK, FLAG_PENDING, FLAG_UPDATE_ONLY};
 use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
-use crate::vk::pipeline::{tile_rows, BINDINGS, TEXEL_BINDINGS};
+use crate::vk::pipeline::{tile_rows, BINDINGS, CPU_LOOP_PASSES, TEXEL_BINDINGS};
 
 /// The device buffers of a stream (the bindings of glsl/common.glsl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -391,13 +391,6 @@ const TEXEL_BINDING_ORDER: [(Buf, vk::Format); TEXEL_BINDINGS as usize] = [
     (Buf::Aux, U1),
     (Buf::Slots, U1),
 ];
-
-/// Loop passes a SIMD group of a CPU device may make in one dispatch:
-/// llvmpipe ends every loop of a shader after 65,535 passes in all
-/// (gallivm's `LP_MAX_TGSI_LOOP_ITERATIONS`, one count shared by all
-/// loops), silently, so a loop whose length comes from data must stay
-/// well under that (`Stream::replace_groups`).
-pub(crate) const CPU_LOOP_PASSES: u32 = 32_768;
 
 fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
     match buf {

@@ -182,6 +182,22 @@ fn frames_and_masks(
     (frames, masks)
 }
 
+/// Tightly packed RGB8 `frame`, `w` pixels a row, with its mask.
+fn rgb_input<'a>(
+    frame: &'a [u8],
+    known: Option<&'a [u8]>,
+    w: usize,
+    timestamp_ns: u64,
+) -> FrameInput<'a> {
+    FrameInput {
+        data: frame,
+        stride: 3 * w,
+        format: PixelFormat::Rgb8,
+        known,
+        timestamp_ns,
+    }
+}
+
 /// Frames submitted two at a time give, bit for bit, what frames processed
 /// one at a time give: each frame in flight has its own input, mask and
 /// output buffers (on lavapipe, host-written frame and mask buffers of its
@@ -195,13 +211,7 @@ fn frames_in_flight_match_one_at_a_time() {
     let mut one = engine.create_stream(w as u32, h as u32, &params).unwrap();
     let mut two = engine.create_stream(w as u32, h as u32, &params).unwrap();
     let (frames, masks) = frames_and_masks(&mut rng, w, h, 9);
-    let input = |t: usize| FrameInput {
-        data: &frames[t],
-        stride: 3 * w,
-        format: PixelFormat::Rgb8,
-        known: masks[t].as_deref(),
-        timestamp_ns: 1000 + t as u64,
-    };
+    let input = |t: usize| rgb_input(&frames[t], masks[t].as_deref(), w, 1000 + t as u64);
     let mut want = Vec::new();
     for t in 0..frames.len() {
         let mut out = vec![f32::NAN; w * h];
@@ -249,13 +259,7 @@ fn copied_frames_match_direct_frames() {
         let mut a = direct.create_stream(w as u32, h as u32, &params).unwrap();
         let mut b = copied.create_stream(w as u32, h as u32, &params).unwrap();
         let (frames, masks) = frames_and_masks(&mut rng, w, h, 8);
-        let input = |t: usize| FrameInput {
-            data: &frames[t],
-            stride: 3 * w,
-            format: PixelFormat::Rgb8,
-            known: masks[t].as_deref(),
-            timestamp_ns: t as u64,
-        };
+        let input = |t: usize| rgb_input(&frames[t], masks[t].as_deref(), w, t as u64);
         let mut want = Vec::new();
         for t in 0..frames.len() {
             a.set_timings(t % 2 == 0);

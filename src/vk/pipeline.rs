@@ -23,10 +23,15 @@ const _: () = assert!(std::mem::size_of::<crate::stages::Push>() == PUSH_SIZE as
 /// the tile height is chosen per frame size ([`tile_rows`]).
 pub const TILE_STEPS: u32 = 4;
 pub const TILE_W: u32 = 20;
-/// The tallest tile: its row loop makes a quarter as many passes, well
-/// under the 65,535 llvmpipe allows a SIMD group's loops in all
-/// (`stream::CPU_LOOP_PASSES`).
-pub const MAX_TILE_ROWS: u32 = 65_536;
+/// Loop passes a SIMD group of a CPU device may make in one dispatch:
+/// llvmpipe ends every loop of a shader after 65,535 passes in all
+/// (gallivm's `LP_MAX_TGSI_LOOP_ITERATIONS`, one count shared by all
+/// loops), silently, so a loop whose length comes from data must stay
+/// well under that (`Stream::replace_groups`, [`MAX_TILE_ROWS`]).
+pub const CPU_LOOP_PASSES: u32 = 32_768;
+/// The tallest tile: its row loop makes a pass per 4 rows, so at most half
+/// of [`CPU_LOOP_PASSES`].
+pub const MAX_TILE_ROWS: u32 = 2 * CPU_LOOP_PASSES;
 
 /// The tile height of glsl/anneal_tiles.comp for a `width` × `height`
 /// frame, in workgroups of `workgroup` tiles, on a device that runs a
