@@ -70,8 +70,17 @@ def main():
                 return float(r["fps"])
         return float("nan")
 
+    # The driver's version matters as much as the device's name (lavapipe
+    # of Mesa 22.3 and 25.0 report the same name).
+    device = rs[0]["device"] if rs else "?"
+    driver = "?"
+    try:
+        with open(os.path.join(out, "devices.json")) as f:
+            driver = next(d["driver"] for d in json.load(f)["devices"] if d["name"] == device)
+    except (OSError, StopIteration, KeyError, ValueError):
+        pass
     print(f"Measured {machine.get('date', '?')} on {machine.get('cpu', '?')}, "
-          f"{machine.get('cores', '?')} cores, {rs[0]['device'] if rs else '?'}; "
+          f"{machine.get('cores', '?')} cores, {device} ({driver}); "
           f"load average before {machine.get('load_before', '?')}, after {machine.get('load_after', '?')}; "
           f"commit {machine.get('commit', '?')}; frames of {machine.get('dataset', '?')}.")
     print(f"Host memcpy: " + ", ".join(
