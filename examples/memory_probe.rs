@@ -154,6 +154,22 @@ fn kernels() -> Vec<Kernel> {
             bda: false,
         },
         Kernel {
+            name: "load_ssbo4_blocked",
+            // The blocked texel4 kernel with vec4 storage-buffer loads (Mesa
+            // 23 and later gather them; 22.3 loops over the lanes).
+            src: "layout(std430, binding = 0) readonly buffer P { uvec4 protos[]; };\n\
+                  layout(std430, binding = 1) readonly buffer W { vec4 weights[]; };\n\
+                  layout(std430, binding = 2) writeonly buffer O { vec4 outv[]; };\n\
+                  void main() { uint p = gl_GlobalInvocationID.x; vec4 acc = vec4(0.0);\n\
+                  [[unroll]] for (uint i = 0u; i < 10u; ++i) { uint j = ((p >> 3) * 10u + i) * 8u + (p & 7u);\n\
+                  acc += weights[j] * vec4(protos[j] & 255u); }\n\
+                  outv[p] = acc; }"
+                .into(),
+            binds: vec![(sb, 0, u), (sb, 1, u), (sb, 2, u)],
+            per_invocation: 4,
+            bda: false,
+        },
+        Kernel {
             name: "rmw_ssbo",
             src: "layout(std430, binding = 0) buffer W { float weights[]; };\n\
                   void main() { uint p = gl_GlobalInvocationID.x;\n\
