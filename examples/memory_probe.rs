@@ -155,8 +155,8 @@ fn kernels() -> Vec<Kernel> {
         },
         Kernel {
             name: "load_ssbo4_blocked",
-            // The blocked texel4 kernel with vec4 storage-buffer loads (Mesa
-            // 23 and later gather them; 22.3 loops over the lanes).
+            // The blocked texel4 kernel with vec4 storage-buffer loads, to
+            // compare drivers (Mesa 22.3 runs each as a loop over the lanes).
             src: "layout(std430, binding = 0) readonly buffer P { uvec4 protos[]; };\n\
                   layout(std430, binding = 1) readonly buffer W { vec4 weights[]; };\n\
                   layout(std430, binding = 2) writeonly buffer O { vec4 outv[]; };\n\

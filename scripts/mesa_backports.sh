@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Runs a command on the lavapipe of Debian 12's bookworm-backports (Mesa
 # 25.0.7 on 2026-12-20) instead of the system's (22.3), without installing
-# it (docs/performance.md, "Session 13: a newer Mesa"): downloads
-# mesa-vulkan-drivers and the libdrm it needs from deb.debian.org, unpacks
-# them into $DIR (default target/mesa-backports), writes an ICD manifest
-# naming the unpacked driver, and runs the command with VK_ICD_FILENAMES
-# and LD_LIBRARY_PATH pointing there. The packages are fetched once.
+# it (docs/performance.md, "Session 13: the same AMD VM, and a newer
+# Mesa"). It downloads mesa-vulkan-drivers and the libdrm it needs from
+# deb.debian.org, unpacks them into $DIR (default target/mesa-backports),
+# writes an ICD manifest naming the unpacked driver, and runs the command
+# with VK_ICD_FILENAMES and LD_LIBRARY_PATH pointing there. The packages
+# are fetched once.
 #
 #   scripts/mesa_backports.sh target/release/riskseg devices
 #   scripts/mesa_backports.sh scripts/perf.sh
