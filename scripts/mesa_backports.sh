@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs a command on the lavapipe of Debian 12's bookworm-backports (Mesa
 # 25.0.7 on 2026-12-20) instead of the system's (22.3), without installing
-# it (docs/performance.md, "Session 13: the same AMD VM, and a newer
+# it (docs/performance.md, "Session 13: an AMD VM again, and a newer
 # Mesa"). It downloads mesa-vulkan-drivers and the libdrm it needs from
 # deb.debian.org, unpacks them into $DIR (default target/mesa-backports),
 # writes an ICD manifest naming the unpacked driver, and runs the command
