@@ -10,8 +10,8 @@
 // row r - STEPS, which is final and stored if it is a tile row. Each level
 // keeps only its last rows (three are needed, four kept), and the
 // minimizer coefficients only the STEPS rows still to be stepped, so the
-// working set is a few rows (about 1,120 floats a lane, 35 KB per 8-lane
-// SIMD group on lavapipe at TILE_W = 20).
+// working set is a few rows (about 960 floats a lane, 30 KB per 8-lane
+// SIMD group on lavapipe at TILE_W = 16).
 // Level t is exact on block columns [t, BW - t), as every neighbor it read
 // was exact; after STEPS levels the tile's TILE_W middle columns are.
 //
@@ -25,7 +25,8 @@
 // state slots would need: the kernel is bound by fetching its own
 // instructions as much as by arithmetic.
 //
-// Variants: INT64 (build.rs): the output stores as 64-bit pairs.
+// Variants: INT64 (build.rs): the output stores as 64-bit pairs, and with
+// PAIRS two quads to a store.
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD // dst as vec4[] (the WIDE stores); scalar stores address one component
 #include "common.glsl"
@@ -35,14 +36,28 @@
 // the four-texel views; each group of four columns is wholly inside or
 // outside the image.
 layout(constant_id = 1) const bool WIDE = false;
+// PAIRS (WIDE and the width a multiple of 8; INT64 only): every tile row
+// starts on a multiple of 8 pixels, so each two output quads go out as one
+// 32-byte u64vec4 store. On lavapipe 22.3 a store is a loop over the lanes
+// whatever its width, so this halves the store loops: with 16-column
+// tiles, annealing / classification −7 to −9 % at 320x240 and −13 to −16 %
+// at 1920x1080 against 20-column tiles stored a quad at a time
+// (docs/performance.md).
+layout(constant_id = 2) const bool PAIRS = false;
 
 #define STEPS 4
-// 20 columns (a 28-column block): annealing −8 % at 1920x1080 against 16,
-// where 24 lost at the smaller sizes (docs/performance.md).
-#define TILE_W 20
+// 16 columns (a 24-column block), two pairs of quads a row. With one store
+// a quad, 20 columns had been 8 % faster at 1920x1080 than 16 and 24 slower
+// at the smaller sizes; 24 with pairs was 7 % slower (docs/performance.md).
+#define TILE_W 16
 const int BW = TILE_W + 2 * STEPS; // block width (at most 32: one word of flags)
-#if STEPS != 4 || (TILE_W % 4) != 0
-#error "the slot arithmetic below assumes 4 steps and 4-column groups"
+#if STEPS != 4 || (TILE_W % 8) != 0
+#error "the slot arithmetic below assumes 4 steps; the PAIRS stores, 8-column groups"
+#endif
+
+#ifdef INT64
+// The output as 32-byte pairs of quads (PAIRS).
+layout(std430, set = 0, binding = 6) buffer Dst64x4 { u64vec4 dst64x4[]; };
 #endif
 
 void main() {
@@ -123,6 +138,23 @@ void main() {
             cd[i][c] = 0.0;
         }
     }
+
+// The output row's quads in pairs: pair (q, q + 1) starts at block column
+// 4q, image column TILE_W·tile + 4(q − 1), a multiple of 8; with the width
+// a multiple of 8 its quad index is even, and both quads are in the image
+// or neither is.
+#ifdef INT64
+#define STORE_PAIRS                                                            \
+    [[unroll]] for (int q = STEPS / 4; q < (STEPS + TILE_W) / 4; q += 2) {     \
+        if (((ins >> uint(4 * q)) & 1u) != 0u) {                               \
+            dst64x4[(uint((yo * w + x0) >> 2) + uint(q)) >> 1] = u64vec4(      \
+                pairs(vec4(o[4 * q], o[4 * q + 1], o[4 * q + 2], o[4 * q + 3])), \
+                pairs(vec4(o[4 * q + 4], o[4 * q + 5], o[4 * q + 6], o[4 * q + 7]))); \
+        }                                                                      \
+    }
+#else
+#define STORE_PAIRS // never specialized without INT64 (src/vk/pipeline.rs)
+#endif
 
 // Block row R0 + K, with B = its slot, row mod 4 (a literal, so every
 // index below is constant).
@@ -226,7 +258,9 @@ void main() {
             int yo = y - STEPS;                                                \
             if (r >= 2 * STEPS && yo >= 0 && yo < h) {                         \
                 uint ins = cols_in;                                            \
-                if (WIDE) {                                                    \
+                if (WIDE && PAIRS) {                                           \
+                    STORE_PAIRS                                                \
+                } else if (WIDE) {                                             \
                     [[unroll]] for (int q = STEPS / 4; q < (STEPS + TILE_W) / 4; ++q) { \
                         if (((ins >> uint(4 * q)) & 1u) != 0u) {               \
                             store_dst4(uint((yo * w + x0) >> 2) + uint(q),     \

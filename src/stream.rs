@@ -1347,8 +1347,10 @@ impl Stream {
             }
             if plan.anneal && self.params.k_max > 0 {
                 let kernel = ctx.pipelines.anneal_kernel;
-                let wide = ctx.pipelines.anneal_wide;
-                let anneal = if self.width % 4 == 0 && wide != vk::Pipeline::null() {
+                let (wide, pairs) = (ctx.pipelines.anneal_wide, ctx.pipelines.anneal_pairs);
+                let anneal = if self.width % 8 == 0 && pairs != vk::Pipeline::null() {
+                    pairs
+                } else if self.width % 4 == 0 && wide != vk::Pipeline::null() {
                     wide
                 } else {
                     ctx.pipelines.anneal

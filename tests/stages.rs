@@ -248,8 +248,11 @@ fn check_anneal(anneal: AnnealChoice, disable_subgroups: bool, disable_int64: bo
                 .subgroup_ops
                 .contains(&"shuffle_relative")
     );
-    // Also a size one pixel past the rows kernel's 56-column, 16-row block.
-    for (w, h) in SIZES.into_iter().chain([(57, 17)]) {
+    // Also a size one pixel past the rows kernel's 56-column, 16-row block,
+    // and for the tiles kernel's stores (16-column tiles) a width of 4 mod 8
+    // over three tiles (one store a quad) and one of 0 mod 8 whose last tile
+    // has one pair of quads in the image and one outside (`PAIRS`).
+    for (w, h) in SIZES.into_iter().chain([(57, 17), (44, 9), (72, 9)]) {
         for k_max in [1, 2, 7, 20] {
             let params = Params {
                 k_max,

@@ -22,7 +22,7 @@ const _: () = assert!(std::mem::size_of::<crate::stages::Push>() == PUSH_SIZE as
 /// Steps and tile width of glsl/anneal_tiles.comp (`STEPS`, `TILE_W`);
 /// the tile height is chosen per frame size ([`tile_rows`]).
 pub const TILE_STEPS: u32 = 4;
-pub const TILE_W: u32 = 20;
+pub const TILE_W: u32 = 16;
 /// Loop passes a SIMD group of a CPU device may make in one dispatch:
 /// llvmpipe ends every loop of a shader after 65,535 passes in all
 /// (gallivm's `LP_MAX_TGSI_LOOP_ITERATIONS`, one count shared by all
@@ -42,10 +42,10 @@ pub const MAX_TILE_ROWS: u32 = 2 * CPU_LOOP_PASSES;
 /// dispatch's workgroups, so a thread takes `ceil(groups / threads)` of
 /// them, one after the other, and too few workgroups leave threads idle.
 /// The height (a multiple of 4, the kernel's row unroll) minimizes that
-/// per-thread walk, then the total: on 2 threads one tile row at 320×240
-/// and at 1920×1080 (16 and 96 tiles, 1 and 6 workgroups a thread, 248
-/// and 6,528 rows walked a thread against 288 and 7,344 for 64-row
-/// tiles). A GPU (threads 0) is taken as 256 threads, which keeps many
+/// per-thread walk, then the total: on 2 threads four tile rows of 60 at
+/// 320×240 and two of 540 at 1920×1080 (80 and 240 tiles, 5 and 15
+/// workgroups a thread, 340 and 8,220 rows walked a thread against 360
+/// and 9,216 for 64-row tiles). A GPU (threads 0) is taken as 256 threads, which keeps many
 /// short tiles; its default is the rows kernel anyway.
 pub fn tile_rows(width: u32, height: u32, workgroup: u32, threads: u32) -> u32 {
     let threads = if threads == 0 { 256 } else { threads };
@@ -145,6 +145,10 @@ pub struct Pipelines {
     /// The tiles kernel specialized for widths that are a multiple of 4
     /// (`WIDE`: four-pixel loads and stores); null for the rows kernel.
     pub anneal_wide: vk::Pipeline,
+    /// The same for widths that are a multiple of 8 (`PAIRS`: two output
+    /// quads to a 32-byte store), on devices with 64-bit integers; null
+    /// otherwise.
+    pub anneal_pairs: vk::Pipeline,
     pub learn: vk::Pipeline,
     /// Classification and learning with four pixels per invocation
     /// (glsl/classify4.comp, learn4.comp), for pixel counts that are a
@@ -171,7 +175,7 @@ impl Pipelines {
     /// (glsl/anneal_portable.comp, which declares no subgroup capability).
     ///
     /// `subgroup` is the device's subgroup size, the tiles kernel's
-    /// workgroup: a small image has few tiles (16 at 320×240), which
+    /// workgroup: a small image has few tiles (80 at 320×240), which
     /// workgroups of 64 would deal out to a CPU driver's threads unevenly.
     pub fn new(
         device: &ash::Device,
@@ -188,6 +192,7 @@ impl Pipelines {
             classify: vk::Pipeline::null(),
             anneal: vk::Pipeline::null(),
             anneal_wide: vk::Pipeline::null(),
+            anneal_pairs: vk::Pipeline::null(),
             learn: vk::Pipeline::null(),
             classify4: vk::Pipeline::null(),
             learn4: vk::Pipeline::null(),
@@ -251,6 +256,9 @@ impl Pipelines {
                 let awg = self.anneal_workgroup;
                 let code = pick(shaders::ANNEAL_TILES, shaders::ANNEAL_TILES_INT64);
                 self.anneal_wide = self.pipeline(device, code, &[awg, 1])?;
+                if int64 {
+                    self.anneal_pairs = self.pipeline(device, code, &[awg, 1, 1])?;
+                }
                 self.pipeline(device, shaders::ANNEAL_TILES, &[awg])?
             }
             AnnealKernel::Rows { width, rows, halo } => {
@@ -317,6 +325,7 @@ impl Pipelines {
                 self.classify,
                 self.anneal,
                 self.anneal_wide,
+                self.anneal_pairs,
                 self.learn,
                 self.classify4,
                 self.learn4,
@@ -332,6 +341,7 @@ impl Pipelines {
         self.classify = vk::Pipeline::null();
         self.anneal = vk::Pipeline::null();
         self.anneal_wide = vk::Pipeline::null();
+        self.anneal_pairs = vk::Pipeline::null();
         self.learn = vk::Pipeline::null();
         self.classify4 = vk::Pipeline::null();
         self.learn4 = vk::Pipeline::null();
@@ -371,10 +381,10 @@ mod tests {
             let rows = tile_rows(4, 4_000_000, 8, threads);
             assert!(rows <= MAX_TILE_ROWS && rows % 4 == 0, "{rows}");
         }
-        // The choices docs/algorithm.md §1 gives (240, 1080), and a GPU's
+        // The choices docs/algorithm.md §1 gives (60, 540), and a GPU's
         // (taken as 256 threads).
-        assert_eq!(tile_rows(320, 240, 8, 2), 240);
-        assert_eq!(tile_rows(1920, 1080, 8, 2), 1080);
-        assert_eq!(tile_rows(1920, 1080, 8, 0), 52);
+        assert_eq!(tile_rows(320, 240, 8, 2), 60);
+        assert_eq!(tile_rows(1920, 1080, 8, 2), 540);
+        assert_eq!(tile_rows(1920, 1080, 8, 0), 64);
     }
 }
