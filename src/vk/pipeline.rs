@@ -45,8 +45,9 @@ pub const MAX_TILE_ROWS: u32 = 2 * CPU_LOOP_PASSES;
 /// per-thread walk, then the total: on 2 threads four tile rows of 60 at
 /// 320×240 and two of 540 at 1920×1080 (80 and 240 tiles, 5 and 15
 /// workgroups a thread, 340 and 8,220 rows walked a thread against 360
-/// and 9,216 for 64-row tiles). A GPU (threads 0) is taken as 256 threads, which keeps many
-/// short tiles; its default is the rows kernel anyway.
+/// and 9,216 for 64-row tiles). A GPU (threads 0) is taken as 256
+/// threads, which keeps many short tiles; its default is the rows kernel
+/// anyway.
 pub fn tile_rows(width: u32, height: u32, workgroup: u32, threads: u32) -> u32 {
     let threads = if threads == 0 { 256 } else { threads };
     let tiles_x = width.div_ceil(TILE_W);
