@@ -14,14 +14,24 @@
 // done here (docs/performance.md).
 //
 // Variants: INT64 (build.rs): the output store as 64-bit pairs.
+//
+// On a CPU device (RUN > 0) a few SIMD groups walk the frame in runs of RUN
+// quads instead of one invocation per quad: 2 workgroups instead of 8,104
+// at 1920x1080 on two threads, and learning about a third faster on
+// lavapipe (docs/algorithm.md §1 "Dispatch", docs/performance.md).
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
 
+// Quads per run (0: one invocation per quad, the GPU's grid) and the SIMD
+// width the runs are walked in (the device's subgroup size).
+layout(constant_id = 1) const uint RUN = 0u;
+layout(constant_id = 2) const uint LANES = 8u;
+
 const float CALIB_CLIP = 1e-4;
 
-void main() {
-    uint q = pixel_index(); // quad: pixels 4q .. 4q + 3
+// Learns quad q (pixels 4q .. 4q + 3).
+void learn_quad(uint q) {
     uint nq = pc.npix >> 2;
     if (q >= nq) {
         return;
@@ -63,5 +73,27 @@ void main() {
     }
     if (replaces != 0u) {
         replace_list[atomicAdd(replace_count, 1u)] = q;
+    }
+}
+
+// RUN > 0: SIMD group g of G takes runs g, g + G, g + 2G, …, each a
+// contiguous RUN quads, LANES at a time, so that each SIMD group reads and
+// writes one forward stream per buffer. The host sizes the grid so that no
+// SIMD group's loop passes reach llvmpipe's limit (src/stream.rs
+// `Stream::learn_groups`).
+void main() {
+    if (RUN == 0u) {
+        learn_quad(pixel_index());
+        return;
+    }
+    uint inv = pixel_index();
+    uint lane = inv % LANES;
+    uint groups = gl_NumWorkGroups.x * gl_NumWorkGroups.y * gl_NumWorkGroups.z
+        * (gl_WorkGroupSize.x / LANES);
+    uint runs = ((pc.npix >> 2) + RUN - 1u) / RUN;
+    for (uint r = inv / LANES; r < runs; r += groups) {
+        for (uint j = lane; j < RUN; j += LANES) {
+            learn_quad(r * RUN + j);
+        }
     }
 }

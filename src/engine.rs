@@ -314,7 +314,16 @@ impl Engine {
             && matches!(kernel, AnnealKernel::Rows { .. });
         // A caller's device may not have shaderInt64 enabled: only ours.
         let int64 = caps.shader_int64 && owns_device && !config.disable_int64;
-        let pipelines = match Pipelines::new(&device, workgroup, sg, kernel, use_subgroup, int64) {
+        let host_memory = caps.props.device_type == vk::PhysicalDeviceType::CPU;
+        let pipelines = match Pipelines::new(
+            &device,
+            workgroup,
+            sg,
+            kernel,
+            use_subgroup,
+            int64,
+            host_memory,
+        ) {
             Ok(p) => p,
             Err(e) => {
                 drop(allocator);
@@ -339,7 +348,6 @@ impl Engine {
                 }
             };
         let bits = caps.timestamp_bits;
-        let host_memory = caps.props.device_type == vk::PhysicalDeviceType::CPU;
         let cpu_threads = if host_memory {
             std::thread::available_parallelism().map_or(1, |n| n.get().min(1024) as u32)
         } else {

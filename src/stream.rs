@@ -18,7 +18,7 @@ use crate::reference::Model;
 use crate::stages::{Dispatch, Push, Stage, FLAG_NO_MASK, FLAG_PENDING, FLAG_UPDATE_ONLY};
 use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
-use crate::vk::pipeline::{tile_rows, BINDINGS, CPU_LOOP_PASSES, TEXEL_BINDINGS};
+use crate::vk::pipeline::{learn_groups, tile_rows, BINDINGS, CPU_LOOP_PASSES, TEXEL_BINDINGS};
 
 /// The device buffers of a stream (the bindings of glsl/common.glsl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -1383,7 +1383,10 @@ impl Stream {
                     // Output and skip marks, then the replacements learn4
                     // listed, walked by a fixed grid (glsl/replace4.comp).
                     let set = sets[learn_set];
-                    run.run(ctx.pipelines.learn4, set, &push, 4);
+                    match self.learn_grid() {
+                        Some(groups) => run.run_groups(ctx.pipelines.learn4, set, &push, groups),
+                        None => run.run(ctx.pipelines.learn4, set, &push, 4),
+                    }
                     barrier(command::COMPUTE_TO_COMPUTE);
                     let groups = self.replace_groups();
                     run.run_groups(ctx.pipelines.replace4, set, &push, [groups, 1, 1]);
@@ -1431,6 +1434,22 @@ impl Stream {
             return groups.div_ceil(t).saturating_mul(t);
         }
         quads.div_ceil(wg).clamp(1, 1024)
+    }
+
+    /// learn4's grid where it walks the frame in runs (a CPU device,
+    /// glsl/learn4.comp `RUN`, [`learn_groups`]); None: one invocation per
+    /// quad.
+    fn learn_grid(&self) -> Option<[u32; 3]> {
+        let p = &self.ctx.pipelines;
+        (p.learn_run > 0).then(|| {
+            let quads = (self.npix() / 4) as u32;
+            let t = self.ctx.cpu_threads.max(1);
+            [
+                learn_groups(quads, p.learn_run, p.lanes, p.workgroup, t),
+                1,
+                1,
+            ]
+        })
     }
 
     /// Whether learning defers its weight update to the next frame's

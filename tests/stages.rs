@@ -432,7 +432,8 @@ fn validation_canary_records_errors() {
 /// longest loop any shader runs (on a CPU device, over 4,000 list entries
 /// per SIMD group with a 17-pass slot loop each), and llvmpipe ends a
 /// shader's loops after 65,535 passes in all (its loop limiter), so the
-/// grid must keep every SIMD group's share under that.
+/// grid must keep every SIMD group's share under that. The output is
+/// checked too.
 #[test]
 fn learn_replaces_every_quad_of_a_full_model() {
     let mut rng = Rng::new(seed("learn_replaces_every_quad_of_a_full_model"));
@@ -462,6 +463,7 @@ fn learn_replaces_every_quad_of_a_full_model() {
     s.write_buffer(Buf::Aux, &aux).unwrap();
     s.write_buffer(s.final_state(), &to_bytes_f32(&pb)).unwrap();
     s.write_buffer(Buf::Mask, &to_bytes_u32(&known)).unwrap();
+    s.fill_buffer(s.output_buffer(), POISON).unwrap();
     s.run_stages(&[Stage::Learn]).unwrap();
     let count = u32::from_le_bytes(
         s.read_buffer(Buf::ReplaceCount).unwrap()[..4]
@@ -470,8 +472,11 @@ fn learn_replaces_every_quad_of_a_full_model() {
     );
     assert_eq!(count as usize, n / 4, "every quad listed");
     let got = s.model().unwrap();
+    let out = f32s(&s.read_buffer(s.output_buffer()).unwrap())[..n].to_vec();
     let mode = learn::FrameLearning::for_frame(&params, 1_000);
-    learn::learn(&frame, &pb, &aux, &known, &mut model, &params, mode);
+    let want_out = learn::learn(&frame, &pb, &aux, &known, &mut model, &params, mode);
+    // Every output pixel, which learn4 writes in runs on a CPU device.
+    assert_close("1920x1080: calibrated output", &out, &want_out, TOL);
     let wrong = (0..n * k)
         .filter(|&j| got.protos[j] != model.protos[j])
         .count();

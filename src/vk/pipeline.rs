@@ -32,6 +32,33 @@ pub const CPU_LOOP_PASSES: u32 = 32_768;
 /// The tallest tile: its row loop makes a pass per 4 rows, so at most half
 /// of [`CPU_LOOP_PASSES`].
 pub const MAX_TILE_ROWS: u32 = 2 * CPU_LOOP_PASSES;
+/// Quads per run of learn4's walk on a CPU device (glsl/learn4.comp `RUN`):
+/// 1,024 pixels, the run a thread took in a row before (4 workgroups of 64
+/// quads, `vk::command::WG_CHUNK`).
+pub const LEARN_RUN: u32 = 256;
+
+/// Loop passes one SIMD group of learn4 makes per run of `run` quads walked
+/// `lanes` at a time: per step the walk's pass and the mask load's loop
+/// (one pass and one with every lane off), one spare; the run loop's own
+/// pass and the walk's exit.
+fn learn_passes_per_run(run: u32, lanes: u32) -> u32 {
+    run.div_ceil(lanes.max(1)) * 4 + 2
+}
+
+/// Workgroups of learn4's walk over `quads` quads in runs of `run`
+/// (glsl/learn4.comp): as few as keep every SIMD group's loop passes
+/// within [`CPU_LOOP_PASSES`], in a multiple of `threads`.
+pub fn learn_groups(quads: u32, run: u32, lanes: u32, workgroup: u32, threads: u32) -> u32 {
+    let runs = quads.div_ceil(run.max(1));
+    let runs_per_simd = (CPU_LOOP_PASSES / learn_passes_per_run(run, lanes)).max(1);
+    let simd = runs.div_ceil(runs_per_simd);
+    let per_group = (workgroup / lanes.max(1)).max(1);
+    let t = threads.max(1);
+    simd.div_ceil(per_group)
+        .div_ceil(t)
+        .max(1)
+        .saturating_mul(t)
+}
 
 /// The tile height of glsl/anneal_tiles.comp for a `width` × `height`
 /// frame, in workgroups of `workgroup` tiles, on a device that runs a
@@ -166,6 +193,11 @@ pub struct Pipelines {
     pub workgroup: u32,
     /// Invocations per workgroup of the annealing kernel.
     pub anneal_workgroup: u32,
+    /// Quads per run of learn4's walk on a CPU device ([`LEARN_RUN`]); 0
+    /// on a GPU, one invocation per quad.
+    pub learn_run: u32,
+    /// The SIMD width learn4 walks its runs in: the subgroup size.
+    pub lanes: u32,
     /// The annealing kernel and its block shape.
     pub anneal_kernel: AnnealKernel,
 }
@@ -178,6 +210,7 @@ impl Pipelines {
     /// `subgroup` is the device's subgroup size, the tiles kernel's
     /// workgroup: a small image has few tiles (80 at 320×240), which
     /// workgroups of 64 would deal out to a CPU driver's threads unevenly.
+    /// `cpu`: the device is a CPU (learn4 walks the frame in runs).
     pub fn new(
         device: &ash::Device,
         workgroup: u32,
@@ -185,6 +218,7 @@ impl Pipelines {
         anneal_kernel: AnnealKernel,
         use_subgroup: bool,
         int64: bool,
+        cpu: bool,
     ) -> Result<Self> {
         let mut p = Pipelines {
             set_layout: vk::DescriptorSetLayout::null(),
@@ -205,6 +239,8 @@ impl Pipelines {
                 AnnealKernel::Rows { width, .. } => width,
             },
             anneal_kernel,
+            learn_run: if cpu { LEARN_RUN } else { 0 },
+            lanes: subgroup.clamp(1, workgroup.max(1)),
         };
         // On error, destroy what was made (null handles are ignored).
         match p.build(device, use_subgroup, int64) {
@@ -275,7 +311,7 @@ impl Pipelines {
         let code = pick(shaders::CLASSIFY4, shaders::CLASSIFY4_INT64);
         self.classify4 = self.pipeline(device, code, &wg)?;
         let code = pick(shaders::LEARN4, shaders::LEARN4_INT64);
-        self.learn4 = self.pipeline(device, code, &wg)?;
+        self.learn4 = self.pipeline(device, code, &[self.workgroup, self.learn_run, self.lanes])?;
         self.replace4 = self.pipeline(device, shaders::REPLACE4, &wg)?;
         self.edges4 = self.pipeline(device, shaders::EDGES4, &wg)?;
         Ok(())
@@ -387,5 +423,24 @@ mod tests {
         assert_eq!(tile_rows(320, 240, 8, 2), 60);
         assert_eq!(tile_rows(1920, 1080, 8, 2), 540);
         assert_eq!(tile_rows(1920, 1080, 8, 0), 64);
+    }
+
+    /// Every SIMD group of learn4's walk stays within the loop-pass budget,
+    /// up to the largest frame (16384 × 16384), in a multiple of the threads.
+    #[test]
+    fn learn_groups_keep_each_simd_group_under_the_loop_limit() {
+        let (run, lanes, wg) = (LEARN_RUN, 8, 64);
+        for quads in [1u32, 99, 256, 257, 19_200, 518_400, 2_073_600, 67_108_864] {
+            for threads in [1, 2, 3, 16] {
+                let groups = learn_groups(quads, run, lanes, wg, threads);
+                assert_eq!(groups % threads, 0, "{quads} quads, {threads} threads");
+                let simd = groups * (wg / lanes);
+                let runs = quads.div_ceil(run);
+                let passes = runs.div_ceil(simd) * learn_passes_per_run(run, lanes);
+                assert!(passes <= CPU_LOOP_PASSES, "{quads} quads: {passes} passes");
+            }
+        }
+        // One workgroup a thread at 1920x1080 on two threads.
+        assert_eq!(learn_groups(518_400, run, lanes, wg, 2), 2);
     }
 }
