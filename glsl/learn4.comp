@@ -79,8 +79,8 @@ void learn_quad(uint q) {
 // RUN > 0: SIMD group g of G takes runs g, g + G, g + 2G, …, each a
 // contiguous RUN quads, LANES at a time, so that each SIMD group reads and
 // writes one forward stream per buffer. The host sizes the grid so that no
-// SIMD group's loop passes reach llvmpipe's limit (src/stream.rs
-// `Stream::learn_groups`).
+// SIMD group's loop passes reach llvmpipe's limit (src/vk/pipeline.rs
+// `learn_groups`).
 void main() {
     if (RUN == 0u) {
         learn_quad(pixel_index());

@@ -426,7 +426,8 @@ mod tests {
     }
 
     /// Every SIMD group of learn4's walk stays within the loop-pass budget,
-    /// up to the largest frame (16384 × 16384), in a multiple of the threads.
+    /// up to 2^28 pixels (more than any device's texel-buffer limit lets a
+    /// stream have), in a multiple of the threads.
     #[test]
     fn learn_groups_keep_each_simd_group_under_the_loop_limit() {
         let (run, lanes, wg) = (LEARN_RUN, 8, 64);
