@@ -18,7 +18,7 @@ use crate::reference::Model;
 use crate::stages::{Dispatch, Push, Stage, FLAG_NO_MASK, FLAG_PENDING, FLAG_UPDATE_ONLY};
 use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
-use crate::vk::pipeline::{learn_groups, tile_rows, BINDINGS, CPU_LOOP_PASSES, TEXEL_BINDINGS};
+use crate::vk::pipeline::{cpu_loop_groups, learn_groups, tile_rows, BINDINGS, TEXEL_BINDINGS};
 
 /// The device buffers of a stream (the bindings of glsl/common.glsl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -1418,20 +1418,19 @@ impl Stream {
     /// thread, since llvmpipe gives each thread an equal run of workgroups
     /// and the list is usually short (0.1–4 % of highway's quads once the
     /// model has formed); more where a list of every quad would exceed
-    /// [`CPU_LOOP_PASSES`] in a SIMD group, in a multiple of the threads.
+    /// `CPU_LOOP_PASSES` in a SIMD group, in a multiple of the threads
+    /// ([`cpu_loop_groups`]).
     /// A GPU: enough for every quad of a first frame, capped.
     fn replace_groups(&self) -> u32 {
         let ctx = &self.ctx;
         let quads = (self.npix() / 4) as u32;
         let wg = ctx.pipelines.workgroup;
         if ctx.cpu_threads > 0 {
-            let t = ctx.cpu_threads;
             // Passes per list entry: the walk's, the mask load's (0 or 1 and
             // one with every lane off) and the slot loop's (k and one more).
-            let per_entry = self.params.k + 4;
-            let entries = (CPU_LOOP_PASSES / per_entry).max(1);
-            let groups = quads.div_ceil(wg.saturating_mul(entries)).max(1);
-            return groups.div_ceil(t).saturating_mul(t);
+            // A SIMD group takes one entry a lane per pass of the walk, so
+            // each invocation is a walker.
+            return cpu_loop_groups(quads, wg, self.params.k + 4, ctx.cpu_threads);
         }
         quads.div_ceil(wg).clamp(1, 1024)
     }

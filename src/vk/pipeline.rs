@@ -45,19 +45,29 @@ fn learn_passes_per_run(run: u32, lanes: u32) -> u32 {
     run.div_ceil(lanes.max(1)) * 4 + 2
 }
 
+/// Workgroups of a CPU device's walk over `items` items shared among
+/// `walkers` walkers a workgroup (SIMD groups, or invocations that each
+/// take one item per pass of a SIMD group), an item costing a walker
+/// `passes` loop passes: as few as keep every walker within
+/// [`CPU_LOOP_PASSES`], in a multiple of `threads` (llvmpipe deals a
+/// dispatch's workgroups out evenly). `Stream::replace_groups`,
+/// [`learn_groups`].
+pub fn cpu_loop_groups(items: u32, walkers: u32, passes: u32, threads: u32) -> u32 {
+    let per_walker = (CPU_LOOP_PASSES / passes.max(1)).max(1);
+    let t = threads.max(1);
+    items
+        .div_ceil(walkers.max(1).saturating_mul(per_walker))
+        .max(1)
+        .div_ceil(t)
+        .saturating_mul(t)
+}
+
 /// Workgroups of learn4's walk over `quads` quads in runs of `run`
-/// (glsl/learn4.comp): as few as keep every SIMD group's loop passes
-/// within [`CPU_LOOP_PASSES`], in a multiple of `threads`.
+/// (glsl/learn4.comp), its walkers the workgroup's SIMD groups.
 pub fn learn_groups(quads: u32, run: u32, lanes: u32, workgroup: u32, threads: u32) -> u32 {
     let runs = quads.div_ceil(run.max(1));
-    let runs_per_simd = (CPU_LOOP_PASSES / learn_passes_per_run(run, lanes)).max(1);
-    let simd = runs.div_ceil(runs_per_simd);
-    let per_group = (workgroup / lanes.max(1)).max(1);
-    let t = threads.max(1);
-    simd.div_ceil(per_group)
-        .div_ceil(t)
-        .max(1)
-        .saturating_mul(t)
+    let simd_groups = (workgroup / lanes.max(1)).max(1);
+    cpu_loop_groups(runs, simd_groups, learn_passes_per_run(run, lanes), threads)
 }
 
 /// The tile height of glsl/anneal_tiles.comp for a `width` × `height`
