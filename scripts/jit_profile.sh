@@ -16,6 +16,7 @@
 #
 #   scripts/jit_profile.sh [BIN=target/release/riskseg] [SIZE=1920x1080]
 #   RANK=1 FRAMES=6000 scripts/jit_profile.sh target/release/riskseg 320x240
+#   FUNCS=1 SLEEP=40 scripts/jit_profile.sh   # each kernel's share instead
 # (FRAMES, default 600: enough to outlast the 19 s of loading and sampling.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,9 +28,42 @@ mkdir -p "$OUT"
 "$BIN" bench "$DATASET" --size "$SIZE" --frames "${FRAMES:-600}" --warmup 20 >/dev/null 2>&1 &
 bench=$!
 trap 'kill $bench 2>/dev/null || true' EXIT
-sleep 15 # frames loaded, measured pass running
+sleep "${SLEEP:-15}" # frames loaded, measured pass running (1920x1080 on a slow VM: 40)
 perf record -e cpu-clock -p "$bench" -o "$OUT/jit.data" sleep 4 >/dev/null 2>&1
 perf script -i "$OUT/jit.data" -F ip 2>/dev/null | awk '{print $1}' >"$OUT/jit_ips.txt"
+if [ -n "${FUNCS:-}" ]; then
+    # Each JIT function's share of all the process's samples, told apart by
+    # its instructions (learn4: one lock and 12 vdivps at the default
+    # parameters; classify4: 4 vdivps; the annealing kernel the largest).
+    python3 - "$OUT/jit_ips.txt" "$bench" <<'EOF'
+import collections, re, subprocess, sys
+ips = [int(x, 16) for x in open(sys.argv[1])]
+pages = collections.Counter(ip >> 12 for ip in ips)
+runs, cur = [], []
+for p in sorted(pages):
+    if cur and p > cur[-1] + 2:
+        runs.append(cur)
+        cur = []
+    cur.append(p)
+runs.append(cur)
+line = re.compile(r"\s*(?:=>\s*)?(0x[0-9a-f]+)(?:\s*<[^>]*>)?:\s*(\S+)\s*(.*)")
+for r in runs:
+    lo, hi = r[0] << 12, (r[-1] + 1) << 12
+    if sum(pages[p] for p in r) < 0.003 * len(ips) or lo >> 47:
+        continue  # too few samples, or the kernel's
+    dis = subprocess.run(["gdb", "-p", sys.argv[2], "-batch", "-ex", f"x/{(hi - lo) // 3}i {lo:#x}"],
+                         capture_output=True, text=True).stdout
+    ins = [(int(m[1], 16), m[2], m[3]) for m in map(line.match, dis.splitlines()) if m]
+    starts = [i for i, (_, op, a) in enumerate(ins) if op == "push" and a == "%rbp"] + [len(ins)]
+    for s, e in zip(starts, starts[1:]):
+        n = sum(1 for ip in ips if ins[s][0] <= ip <= ins[e - 1][0])
+        if n >= 0.003 * len(ips):
+            ops = [op for _, op, _ in ins[s:e]]
+            print(f"{ins[s][0]:#x}: {e - s} instructions, lock {ops.count('lock')}, "
+                  f"vdivps {ops.count('vdivps')}: {100 * n / len(ips):.1f} % of the samples")
+EOF
+    exit 0
+fi
 read -r LO HI < <(python3 - "$OUT/jit_ips.txt" "${RANK:-0}" <<'EOF'
 import collections, sys
 ips = [int(x, 16) for x in open(sys.argv[1])]
