@@ -88,10 +88,10 @@ void main() {
     }
     uint inv = pixel_index();
     uint lane = inv % LANES;
-    uint groups = gl_NumWorkGroups.x * gl_NumWorkGroups.y * gl_NumWorkGroups.z
+    uint simd_groups = gl_NumWorkGroups.x * gl_NumWorkGroups.y * gl_NumWorkGroups.z
         * (gl_WorkGroupSize.x / LANES);
     uint runs = ((pc.npix >> 2) + RUN - 1u) / RUN;
-    for (uint r = inv / LANES; r < runs; r += groups) {
+    for (uint r = inv / LANES; r < runs; r += simd_groups) {
         for (uint j = lane; j < RUN; j += LANES) {
             learn_quad(r * RUN + j);
         }
