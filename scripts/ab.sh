@@ -10,7 +10,9 @@
 # Synthetic frames of `riskseg bench`, or the frames of $INPUT (a frame
 # folder or CDnet dataset) after $WARMUP unmeasured ones (default 3); build
 # B with CARGO_TARGET_DIR set elsewhere, or copy target/release/riskseg
-# aside between builds.
+# aside between builds. $ARGS_A and $ARGS_B are extra `bench` options for
+# each side, so that one binary can be compared with itself:
+#   ARGS_A=--no-pin-workers scripts/ab.sh BIN BIN 10 320x240 300
 set -euo pipefail
 A=$1
 B=$2
@@ -21,8 +23,13 @@ WARMUP=${WARMUP:-3}
 for _ in $(seq "$ROUNDS"); do
     for v in A B; do
         bin=$A
-        [ "$v" = B ] && bin=$B
-        "$bin" bench ${INPUT:+"$INPUT"} --size "$SIZE" --frames "$FRAMES" --warmup "$WARMUP" --json 2>/dev/null |
+        extra=${ARGS_A:-}
+        if [ "$v" = B ]; then
+            bin=$B
+            extra=${ARGS_B:-}
+        fi
+        # shellcheck disable=SC2086 # the extra options split on spaces
+        "$bin" bench ${INPUT:+"$INPUT"} --size "$SIZE" --frames "$FRAMES" --warmup "$WARMUP" $extra --json 2>/dev/null |
             python3 -c "import json, sys
 d = json.load(sys.stdin)[0]
 print('$v', round(d['fps'], 2), ' '.join(f'{k}={d[\"gpu_ms\"][k]:.2f}' for k in ('edges', 'classify', 'anneal', 'learn', 'total')))"

@@ -14,6 +14,7 @@ use crate::vk::command::Sync2;
 use crate::vk::device::{self, DeviceInfo, DeviceSelector};
 use crate::vk::instance::{Instance, InstanceConfig};
 use crate::vk::pipeline::{AnnealKernel, Pipelines};
+use crate::vk::workers;
 
 /// Environment variable that turns validation (with synchronization
 /// validation) on for every engine: `RISKSEG_VALIDATION=1`.
@@ -70,6 +71,10 @@ pub struct EngineConfig {
     /// staging buffers, as on a GPU, instead of writing and reading the
     /// device's buffers directly (same results; tests the GPU's path).
     pub copy_frames: bool,
+    /// On a CPU device (lavapipe), leave its worker threads where the OS
+    /// schedules them instead of pinning one to each CPU
+    /// ([`Engine::pinned_workers`]). Also set by `RISKSEG_PIN_WORKERS=0`.
+    pub disable_worker_pinning: bool,
 }
 
 /// The annealing kernel an engine uses (both compute the same function;
@@ -79,7 +84,7 @@ pub enum AnnealChoice {
     /// Per-invocation tiles on CPU devices, shared-memory rows on GPUs.
     #[default]
     Auto,
-    /// glsl/anneal_tiles.comp: each invocation alone on a tile 20 pixels
+    /// glsl/anneal_tiles.comp: each invocation alone on a tile 16 pixels
     /// wide, as tall as the frame size makes best (`vk::pipeline::tile_rows`).
     Tiles,
     /// glsl/anneal.comp (or anneal_portable.comp without subgroups):
@@ -125,6 +130,10 @@ pub(crate) struct Context {
     /// depend on it (`vk::command::dispatch_size`, `vk::pipeline::tile_rows`,
     /// `Stream::replace_groups`), never a result.
     pub cpu_threads: u32,
+    /// A CPU device's worker threads pinned one to a CPU at its creation
+    /// (src/vk/workers.rs); 0 for a GPU, a caller's device, or with
+    /// `EngineConfig::disable_worker_pinning`.
+    pub pinned_workers: usize,
     /// False for a caller's device: riskseg destroys only what it made.
     pub owns_device: bool,
     /// Signaled by [`Engine::process_batch`]'s submission; made once.
@@ -225,10 +234,24 @@ impl Engine {
         })?;
         let devices = device::enumerate(&instance.instance)?;
         let (pd, caps) = device::select(devices, &config.device)?;
-        let device = device::create(&instance.instance, pd, &caps)?;
+        let pin = caps.props.device_type == vk::PhysicalDeviceType::CPU
+            && !config.disable_worker_pinning
+            && std::env::var("RISKSEG_PIN_WORKERS").as_deref() != Ok("0");
+        let (device, pinned) = if pin {
+            // The driver starts its threads inside vkCreateDevice.
+            let _serial = workers::CREATION.lock().unwrap_or_else(|p| p.into_inner());
+            let (before, creator) = (workers::Threads::now(), workers::own_name());
+            let device = device::create(&instance.instance, pd, &caps)?;
+            (
+                device,
+                workers::pin(&workers::find_compute_workers(&before, &creator)),
+            )
+        } else {
+            (device::create(&instance.instance, pd, &caps)?, 0)
+        };
         // SAFETY: the queue family and index were requested at device creation.
         let queue = unsafe { device.get_device_queue(caps.queue_family, 0) };
-        Self::build(instance, pd, caps, device, queue, true, config)
+        Self::build(instance, pd, caps, device, queue, true, config, pinned)
     }
 
     /// Creates an engine on the caller's Vulkan objects, owning none of
@@ -266,9 +289,11 @@ impl Engine {
             ext.queue,
             false,
             &EngineConfig::default(),
+            0,
         )
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn build(
         instance: Instance,
         pd: vk::PhysicalDevice,
@@ -277,6 +302,7 @@ impl Engine {
         queue: vk::Queue,
         owns_device: bool,
         config: &EngineConfig,
+        pinned_workers: usize,
     ) -> Result<Engine> {
         let (disable_subgroups, anneal) = (config.disable_subgroups, config.anneal);
         // On failure, destroy the device (if ours) before the instance drops.
@@ -372,6 +398,7 @@ impl Engine {
             int64,
             direct_frames: host_memory && !config.copy_frames,
             cpu_threads,
+            pinned_workers,
             owns_device,
             batch_fence: Mutex::new(batch_fence),
             instance,
@@ -394,6 +421,15 @@ impl Engine {
     /// The device this engine runs on.
     pub fn device_info(&self) -> &DeviceInfo {
         &self.ctx.info
+    }
+
+    /// How many of a CPU device's worker threads were pinned one to a CPU
+    /// when the engine created the device (src/vk/workers.rs): llvmpipe's
+    /// compute threads, found by how Mesa 22.3 starts them; 0 on a GPU, on
+    /// a caller's device, where they were not found, or with
+    /// `EngineConfig::disable_worker_pinning` or `RISKSEG_PIN_WORKERS=0`.
+    pub fn pinned_workers(&self) -> usize {
+        self.ctx.pinned_workers
     }
 
     /// Whether the quad shaders and the tiles kernel use their INT64

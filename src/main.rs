@@ -215,8 +215,8 @@ fn main() -> ExitCode {
     }
 }
 
-/// `--device`, `--no-subgroups`, `--no-int64`, `--anneal` and `--copy-frames`,
-/// shared by `run` and `bench`.
+/// `--device`, `--no-subgroups`, `--no-int64`, `--anneal`, `--copy-frames`
+/// and `--no-pin-workers`, shared by `run` and `bench`.
 #[derive(Args)]
 struct EngineArgs {
     /// Device index or part of its name (see `riskseg devices`).
@@ -235,6 +235,10 @@ struct EngineArgs {
     /// on a GPU (same results).
     #[arg(long)]
     copy_frames: bool,
+    /// On a CPU device, leave its worker threads where the OS schedules
+    /// them instead of one to each CPU (also RISKSEG_PIN_WORKERS=0).
+    #[arg(long)]
+    no_pin_workers: bool,
 }
 
 impl From<EngineArgs> for cli::run::EngineOptions {
@@ -245,6 +249,7 @@ impl From<EngineArgs> for cli::run::EngineOptions {
             no_int64: a.no_int64,
             anneal: a.anneal.into(),
             copy_frames: a.copy_frames,
+            no_pin_workers: a.no_pin_workers,
         }
     }
 }

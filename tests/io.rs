@@ -283,3 +283,62 @@ fn copied_frames_match_direct_frames() {
     common::assert_no_validation_errors(&direct);
     common::assert_no_validation_errors(&copied);
 }
+
+/// On a CPU device (lavapipe) with two or more CPUs, the engine pins the
+/// driver's compute workers one to a CPU (src/vk/workers.rs), unless told
+/// not to; the results do not depend on it.
+#[test]
+fn cpu_workers_are_pinned_one_to_a_cpu() {
+    let pinned = common::engine();
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if pinned.device_info().device_type != "CPU" {
+        assert_eq!(pinned.pinned_workers(), 0, "a GPU has no workers to pin");
+        return;
+    }
+    let default = std::env::var_os("LP_NUM_THREADS").is_none()
+        && std::env::var("RISKSEG_PIN_WORKERS").as_deref() != Ok("0");
+    if cpus >= 2 && default {
+        assert_eq!(
+            pinned.pinned_workers(),
+            cpus,
+            "llvmpipe starts one worker per CPU"
+        );
+        // Other tests' engines may have pinned theirs too: at least ours.
+        let single = std::fs::read_dir("/proc/self/task")
+            .expect("/proc/self/task")
+            .flatten()
+            .filter(|t| {
+                std::fs::read_to_string(t.path().join("status")).is_ok_and(|s| {
+                    s.lines().any(|l| {
+                        l.strip_prefix("Cpus_allowed_list:")
+                            .is_some_and(|c| c.trim().parse::<usize>().is_ok())
+                    })
+                })
+            })
+            .count();
+        assert!(single >= cpus, "{single} threads on one CPU, want {cpus}");
+    }
+    let unpinned = common::engine_config(EngineConfig {
+        disable_worker_pinning: true,
+        ..EngineConfig::validated()
+    });
+    assert_eq!(unpinned.pinned_workers(), 0);
+    let (w, h) = (64, 48);
+    let mut rng = Rng::new(seed("cpu_workers_are_pinned_one_to_a_cpu"));
+    let frames: Vec<Vec<u8>> = (0..3)
+        .map(|_| (0..w * h * 3).map(|_| rng.next_u64() as u8).collect())
+        .collect();
+    let mut out = Vec::new();
+    for engine in [&pinned, &unpinned] {
+        let mut s = engine
+            .create_stream(w as u32, h as u32, &Params::default())
+            .expect("stream");
+        let mut last = Vec::new();
+        for f in &frames {
+            last = s.process(f).expect("frame").0;
+        }
+        out.push(last);
+        common::assert_no_validation_errors(engine);
+    }
+    assert_eq!(out[0], out[1], "pinning changed a result");
+}

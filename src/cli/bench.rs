@@ -189,6 +189,7 @@ impl SizeResult {
         params: &Params,
         input: &str,
         kernel: riskseg::AnnealKernel,
+        pinned_workers: usize,
     ) -> serde_json::Value {
         json!({
             "anneal_kernel": kernel_name(kernel),
@@ -212,6 +213,7 @@ impl SizeResult {
             "k": params.k,
             "k_max": params.k_max,
             "device": device,
+            "pinned_workers": pinned_workers,
             "input": input,
         })
     }
@@ -611,16 +613,28 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
     if opts.json {
         let all: Vec<serde_json::Value> = results
             .iter()
-            .map(|r| r.json(&device, &params, &input, engine.anneal_kernel()))
+            .map(|r| {
+                r.json(
+                    &device,
+                    &params,
+                    &input,
+                    engine.anneal_kernel(),
+                    engine.pinned_workers(),
+                )
+            })
             .collect();
         println!("{}", serde_json::Value::Array(all));
     } else {
         println!(
-            "riskseg bench on {device} ({}subgroups, {}64-bit stores, {} annealing kernel), k={}, \
+            "riskseg bench on {device} ({}subgroups, {}64-bit stores, {} annealing kernel{}), k={}, \
              k_max={}, frames: {input}; GPU ms are per-frame medians, fps end to end (all streams)",
             if engine.uses_subgroups() { "" } else { "no " },
             if engine.uses_int64() { "" } else { "no " },
             kernel_name(engine.anneal_kernel()),
+            match engine.pinned_workers() {
+                0 => String::new(),
+                n => format!(", {n} workers pinned"),
+            },
             params.k,
             params.k_max
         );

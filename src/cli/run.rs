@@ -79,6 +79,8 @@ pub struct EngineOptions {
     pub anneal: riskseg::AnnealChoice,
     /// Copy frames through staging buffers on a CPU device too.
     pub copy_frames: bool,
+    /// Leave a CPU device's worker threads unpinned.
+    pub no_pin_workers: bool,
 }
 
 impl EngineOptions {
@@ -93,6 +95,7 @@ impl EngineOptions {
             anneal: self.anneal,
             disable_int64: self.no_int64,
             copy_frames: self.copy_frames,
+            disable_worker_pinning: self.no_pin_workers,
         }
     }
 }

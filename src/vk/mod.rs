@@ -1,8 +1,10 @@
 //! The Vulkan layer: instance and debug messenger, device selection and
-//! creation, buffers, pipelines, command recording and barriers.
+//! creation, buffers, pipelines, command recording and barriers, and a CPU
+//! device's worker threads.
 
 pub mod command;
 pub mod device;
 pub mod instance;
 pub mod memory;
 pub mod pipeline;
+pub mod workers;

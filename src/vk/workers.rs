@@ -1,0 +1,191 @@
+//! A CPU device's worker threads, one to a CPU.
+//!
+//! lavapipe (Mesa 22.3) runs each dispatch on a pool of worker threads,
+//! one per CPU, that sleep between dispatches; its queue thread wakes them
+//! for the next one. Linux often places a woken worker on the waker's CPU,
+//! so on a small machine both workers can run one after the other on one
+//! CPU while the other idles: a scheduler trace at 320x240 on a 2-vCPU VM
+//! showed spells of 2–4 ms with every thread on CPU 0 and CPU 1 halted
+//! (docs/performance.md, "Workers one to a CPU"). Pinning worker i to the
+//! i-th CPU the process may use rules that out.
+//!
+//! The workers are found as Mesa 22.3 creates them, all inside
+//! vkCreateDevice: the queue thread, the rasterizer threads (named
+//! `llvmpipe-N`), then as many unnamed compute workers, which inherit the
+//! creating thread's name. So the workers are the threads that appeared
+//! during the device's creation, carry the creator's name and came after
+//! the last `llvmpipe-N` (thread ids rise in creation order). Where that
+//! shape is not found (another driver or version), nothing is pinned.
+//! Engines created at the same time would see each other's threads, so
+//! creation is serialized by [`CREATION`].
+
+use std::sync::Mutex;
+
+/// Held across a CPU device's creation and the search for its workers.
+pub static CREATION: Mutex<()> = Mutex::new(());
+
+/// The process's threads: (thread id, name), by id.
+#[derive(Clone, Debug, Default)]
+pub struct Threads(Vec<(i32, String)>);
+
+impl Threads {
+    /// The threads now (none where /proc cannot be read).
+    pub fn now() -> Threads {
+        let mut out = Vec::new();
+        if let Ok(dir) = std::fs::read_dir("/proc/self/task") {
+            for entry in dir.flatten() {
+                let Some(tid) = entry.file_name().to_str().and_then(|s| s.parse().ok()) else {
+                    continue;
+                };
+                let name = std::fs::read_to_string(entry.path().join("comm")).unwrap_or_default();
+                out.push((tid, name.trim_end().to_string()));
+            }
+        }
+        out.sort();
+        Threads(out)
+    }
+}
+
+/// The name threads created by the calling thread inherit.
+pub fn own_name() -> String {
+    std::fs::read_to_string("/proc/thread-self/comm")
+        .map(|s| s.trim_end().to_string())
+        .unwrap_or_default()
+}
+
+/// lavapipe's compute workers among the threads in `after` and not in
+/// `before`, by the shape described above: the threads with the creator's
+/// name after the last `llvmpipe-N`, exactly as many as there are of
+/// those; `None` if the threads do not have that shape (yet: a new thread
+/// names itself when it starts, so a rasterizer can still carry the
+/// creator's name for a moment).
+pub fn compute_workers(before: &Threads, after: &Threads, creator: &str) -> Option<Vec<i32>> {
+    let new: Vec<&(i32, String)> = after
+        .0
+        .iter()
+        .filter(|(tid, _)| !before.0.iter().any(|(t, _)| t == tid))
+        .collect();
+    let rast = new.iter().filter(|(_, n)| is_rasterizer(n)).count();
+    let last = new.iter().rposition(|(_, n)| is_rasterizer(n))?;
+    let workers: Vec<i32> = new[last + 1..]
+        .iter()
+        .filter(|(_, n)| n == creator)
+        .map(|&&(tid, _)| tid)
+        .collect();
+    (workers.len() == rast).then_some(workers)
+}
+
+/// [`compute_workers`] once the new threads have named themselves: polled
+/// for up to 200 ms after the device's creation; empty if the shape never
+/// shows.
+pub fn find_compute_workers(before: &Threads, creator: &str) -> Vec<i32> {
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(w) = compute_workers(before, &Threads::now(), creator) {
+            return w;
+        }
+        if start.elapsed() > std::time::Duration::from_millis(200) {
+            return Vec::new();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+}
+
+fn is_rasterizer(name: &str) -> bool {
+    name.strip_prefix("llvmpipe-")
+        .is_some_and(|i| !i.is_empty() && i.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Pins worker i of `workers` to the i-th CPU this process may run on
+/// (round robin); returns how many were pinned. Nothing is pinned on a
+/// single CPU, or where the affinity calls fail.
+#[cfg(target_os = "linux")]
+pub fn pin(workers: &[i32]) -> usize {
+    // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most
+    // its size.
+    let mut allowed: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    let size = std::mem::size_of::<libc::cpu_set_t>();
+    // SAFETY: a valid set of `size` bytes.
+    if unsafe { libc::sched_getaffinity(0, size, &mut allowed) } != 0 {
+        return 0;
+    }
+    let cpus: Vec<usize> = (0..libc::CPU_SETSIZE as usize)
+        // SAFETY: cpu < CPU_SETSIZE.
+        .filter(|&cpu| unsafe { libc::CPU_ISSET(cpu, &allowed) })
+        .collect();
+    if cpus.len() < 2 {
+        return 0;
+    }
+    let mut pinned = 0;
+    for (i, &tid) in workers.iter().enumerate() {
+        // SAFETY: as above.
+        let mut one: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+        // SAFETY: the CPU index is below CPU_SETSIZE.
+        unsafe { libc::CPU_SET(cpus[i % cpus.len()], &mut one) };
+        // SAFETY: a valid set; a thread id of this process (one that has
+        // exited since fails with ESRCH, which is only counted).
+        if unsafe { libc::sched_setaffinity(tid, size, &one) } == 0 {
+            pinned += 1;
+        }
+    }
+    pinned
+}
+
+#[cfg(not(target_os = "linux"))]
+pub fn pin(_workers: &[i32]) -> usize {
+    0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn threads(list: &[(i32, &str)]) -> Threads {
+        Threads(list.iter().map(|&(t, n)| (t, n.to_string())).collect())
+    }
+
+    #[test]
+    fn workers_are_the_unnamed_threads_after_the_rasterizers() {
+        let before = threads(&[(100, "riskseg")]);
+        let after = threads(&[
+            (100, "riskseg"),
+            (102, "riskseg"), // the queue thread, before the rasterizers
+            (103, "llvmpipe-0"),
+            (104, "llvmpipe-1"),
+            (105, "riskseg"),
+            (106, "riskseg"),
+            (107, "riskseg:disk$0"),
+        ]);
+        assert_eq!(
+            compute_workers(&before, &after, "riskseg"),
+            Some(vec![105, 106])
+        );
+        // Threads that were there before are not the device's.
+        assert_eq!(compute_workers(&after, &after, "riskseg"), None);
+        // A rasterizer not yet named: not the shape (yet).
+        let early = threads(&[
+            (100, "riskseg"),
+            (102, "riskseg"),
+            (103, "llvmpipe-0"),
+            (104, "riskseg"),
+            (105, "riskseg"),
+            (106, "riskseg"),
+        ]);
+        assert_eq!(compute_workers(&before, &early, "riskseg"), None);
+        // No rasterizer threads (another driver): none.
+        let gpu = threads(&[(100, "riskseg"), (101, "riskseg"), (102, "riskseg")]);
+        assert_eq!(compute_workers(&before, &gpu, "riskseg"), None);
+        assert!(!is_rasterizer("llvmpipe-"));
+        assert!(!is_rasterizer("llvmpipe-x"));
+    }
+
+    #[test]
+    fn threads_now_lists_the_calling_thread() {
+        let now = Threads::now();
+        let name = own_name();
+        assert!(
+            now.0.iter().any(|(_, n)| *n == name),
+            "{now:?} has no {name:?}"
+        );
+    }
+}
