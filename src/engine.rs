@@ -234,18 +234,21 @@ impl Engine {
         })?;
         let devices = device::enumerate(&instance.instance)?;
         let (pd, caps) = device::select(devices, &config.device)?;
+        // On one CPU llvmpipe starts no workers, and there is nothing to
+        // spread them over.
+        let cpus = workers::allowed_cpus();
         let pin = caps.props.device_type == vk::PhysicalDeviceType::CPU
+            && cpus.len() >= 2
             && !config.disable_worker_pinning
-            && std::env::var("RISKSEG_PIN_WORKERS").as_deref() != Ok("0");
+            && std::env::var("RISKSEG_PIN_WORKERS").as_deref() != Ok("0")
+            && std::env::var("LP_NUM_THREADS").as_deref() != Ok("0");
         let (device, pinned) = if pin {
             // The driver starts its threads inside vkCreateDevice.
             let _serial = workers::CREATION.lock().unwrap_or_else(|p| p.into_inner());
             let (before, creator) = (workers::Threads::now(), workers::own_name());
             let device = device::create(&instance.instance, pd, &caps)?;
-            (
-                device,
-                workers::pin(&workers::find_compute_workers(&before, &creator)),
-            )
+            let found = workers::find_compute_workers(&before, &creator);
+            (device, workers::pin(&found, &cpus))
         } else {
             (device::create(&instance.instance, pd, &caps)?, 0)
         };

@@ -633,6 +633,7 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
             kernel_name(engine.anneal_kernel()),
             match engine.pinned_workers() {
                 0 => String::new(),
+                1 => ", 1 worker pinned".to_string(),
                 n => format!(", {n} workers pinned"),
             },
             params.k,

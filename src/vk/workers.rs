@@ -9,13 +9,15 @@
 //! (docs/performance.md, "Workers one to a CPU"). Pinning worker i to the
 //! i-th CPU the process may use rules that out.
 //!
-//! The workers are found as Mesa 22.3 creates them, all inside
+//! The workers are found as Mesa 22.3 (and 25.0) creates them, all inside
 //! vkCreateDevice: the queue thread, the rasterizer threads (named
 //! `llvmpipe-N`), then as many unnamed compute workers, which inherit the
 //! creating thread's name. So the workers are the threads that appeared
 //! during the device's creation, carry the creator's name and came after
 //! the last `llvmpipe-N` (thread ids rise in creation order). Where that
-//! shape is not found (another driver or version), nothing is pinned.
+//! shape is not found (another driver or version), nothing is pinned. On
+//! one CPU (llvmpipe then starts no workers) or with `LP_NUM_THREADS=0`
+//! the engine does not look.
 //! Engines created at the same time would see each other's threads, so
 //! creation is serialized by [`CREATION`].
 
@@ -96,34 +98,44 @@ fn is_rasterizer(name: &str) -> bool {
         .is_some_and(|i| !i.is_empty() && i.bytes().all(|b| b.is_ascii_digit()))
 }
 
-/// Pins worker i of `workers` to the i-th CPU this process may run on
-/// (round robin); returns how many were pinned. Nothing is pinned on a
-/// single CPU, or where the affinity calls fail.
+/// The CPUs this process may run on.
 #[cfg(target_os = "linux")]
-pub fn pin(workers: &[i32]) -> usize {
+pub fn allowed_cpus() -> Vec<usize> {
     // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most
     // its size.
     let mut allowed: libc::cpu_set_t = unsafe { std::mem::zeroed() };
     let size = std::mem::size_of::<libc::cpu_set_t>();
     // SAFETY: a valid set of `size` bytes.
     if unsafe { libc::sched_getaffinity(0, size, &mut allowed) } != 0 {
-        return 0;
+        return Vec::new();
     }
-    let cpus: Vec<usize> = (0..libc::CPU_SETSIZE as usize)
+    (0..libc::CPU_SETSIZE as usize)
         // SAFETY: cpu < CPU_SETSIZE.
         .filter(|&cpu| unsafe { libc::CPU_ISSET(cpu, &allowed) })
-        .collect();
-    if cpus.len() < 2 {
+        .collect()
+}
+
+#[cfg(not(target_os = "linux"))]
+pub fn allowed_cpus() -> Vec<usize> {
+    Vec::new()
+}
+
+/// Pins worker i of `workers` to `cpus[i % cpus.len()]`; returns how many
+/// were pinned (none where the affinity call fails).
+#[cfg(target_os = "linux")]
+pub fn pin(workers: &[i32], cpus: &[usize]) -> usize {
+    if cpus.is_empty() {
         return 0;
     }
+    let size = std::mem::size_of::<libc::cpu_set_t>();
     let mut pinned = 0;
     for (i, &tid) in workers.iter().enumerate() {
-        // SAFETY: as above.
+        // SAFETY: cpu_set_t is plain data.
         let mut one: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-        // SAFETY: the CPU index is below CPU_SETSIZE.
+        // SAFETY: the CPU index came from allowed_cpus, below CPU_SETSIZE.
         unsafe { libc::CPU_SET(cpus[i % cpus.len()], &mut one) };
         // SAFETY: a valid set; a thread id of this process (one that has
-        // exited since fails with ESRCH, which is only counted).
+        // exited since fails with ESRCH, which is only not counted).
         if unsafe { libc::sched_setaffinity(tid, size, &one) } == 0 {
             pinned += 1;
         }
@@ -132,7 +144,7 @@ pub fn pin(workers: &[i32]) -> usize {
 }
 
 #[cfg(not(target_os = "linux"))]
-pub fn pin(_workers: &[i32]) -> usize {
+pub fn pin(_workers: &[i32], _cpus: &[usize]) -> usize {
     0
 }
 
