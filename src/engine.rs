@@ -234,10 +234,11 @@ impl Engine {
         })?;
         let devices = device::enumerate(&instance.instance)?;
         let (pd, caps) = device::select(devices, &config.device)?;
-        // On one CPU llvmpipe starts no workers, and there is nothing to
-        // spread them over.
+        // llvmpipe's workers only (src/vk/workers.rs); on one CPU it starts
+        // none, and there is nothing to spread them over.
         let cpus = workers::allowed_cpus();
         let pin = caps.props.device_type == vk::PhysicalDeviceType::CPU
+            && caps.info.name.starts_with("llvmpipe")
             && cpus.len() >= 2
             && !config.disable_worker_pinning
             && std::env::var("RISKSEG_PIN_WORKERS").as_deref() != Ok("0")
