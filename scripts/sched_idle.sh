@@ -7,6 +7,7 @@
 #
 #   scripts/sched_idle.sh [BIN=target/release/riskseg] [SIZE=320x240]
 #   FRAMES=300 DELAY=16 scripts/sched_idle.sh target/release/riskseg 1920x1080
+#   WINDOWS=5 scripts/sched_idle.sh   # unpinned and pinned workers, alternately
 #
 # Prints the idle fraction of the two CPUs (together, then per CPU with
 # its idle gaps over 2 ms and the longest) and, over the pairs of worker
@@ -18,7 +19,10 @@
 # two threads (lavapipe's queue thread, the caller's). FRAMES (default
 # 1700) and DELAY (seconds before recording, default 9) as in the usage
 # above; DATASET (highway) and OUT (target/perf, where sched.data goes) as
-# for scripts/perf.sh.
+# for scripts/perf.sh. With WINDOWS=N it prints, for N pairs of windows in
+# one process, the idle fraction and the dispatches a second with the
+# compute workers unpinned and then pinned (docs/performance.md, "Workers
+# one to a CPU").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-target/release/riskseg}
@@ -26,12 +30,8 @@ SIZE=${2:-320x240}
 DATASET=${DATASET:-../shared/data/cdnet-highway}
 OUT=${OUT:-target/perf}
 mkdir -p "$OUT"
-"$BIN" bench "$DATASET" --size "$SIZE" --frames "${FRAMES:-1700}" --warmup 1 --json >/dev/null 2>&1 &
-bench=$!
-sleep "${DELAY:-9}" # frames loaded, measured pass running
-perf record -a -e sched:sched_switch -o "$OUT/sched.data" sleep 1 >/dev/null 2>&1
-wait "$bench"
-perf script -i "$OUT/sched.data" -F cpu,time,event,trace 2>/dev/null | python3 -c '
+# The analysis of one trace (perf script's cpu,time,event,trace lines).
+ANALYZE=$(cat <<'PY'
 import bisect, collections, re, statistics, sys
 pat = re.compile(r"\[(\d+)\]\s+([\d.]+): sched:sched_switch: .*prev_pid=(\d+) .*next_pid=(\d+)")
 runs, cur, t0, t1 = collections.defaultdict(list), {}, None, None
@@ -79,4 +79,47 @@ print(f"workers busy {sum(busy[w] for w in workers) / (t1 - t0) * 1e3:.0f} ms/s 
 others = [tid for tid, _ in busy.most_common(6) if tid != 0 and tid not in workers][:2]
 print("next busiest threads (the queue thread, the calling thread): "
       + ", ".join(f"{busy[tid] / (t1 - t0) * 1e3:.0f} ms/s" for tid in others))
-'
+PY
+)
+analyze() {
+    perf script -i "$1" -F cpu,time,event,trace 2>/dev/null | python3 -c "$ANALYZE"
+}
+
+if [ -z "${WINDOWS:-}" ]; then
+    "$BIN" bench "$DATASET" --size "$SIZE" --frames "${FRAMES:-1700}" --warmup 1 --json >/dev/null 2>&1 &
+    bench=$!
+    sleep "${DELAY:-9}" # frames loaded, measured pass running
+    perf record -a -e sched:sched_switch -o "$OUT/sched.data" sleep 1 >/dev/null 2>&1
+    wait "$bench"
+    analyze "$OUT/sched.data"
+    exit 0
+fi
+
+# WINDOWS=N: one bench with its workers unpinned (--no-pin-workers), then N
+# pairs of windows of WIN seconds (0.7), the workers left to the OS in the
+# first and pinned one to a CPU with taskset in the second; the workers are
+# found as src/vk/workers.rs finds them (the unnamed threads after the last
+# llvmpipe-N).
+"$BIN" bench "$DATASET" --size "$SIZE" --frames "${FRAMES:-20000}" --warmup 1 --json --no-pin-workers >/dev/null 2>&1 &
+bench=$!
+trap 'kill "$bench" 2>/dev/null || true' EXIT
+sleep "${DELAY:-9}"
+threads=$(for t in /proc/"$bench"/task/*; do echo "$(basename "$t") $(cat "$t/comm")"; done | sort -n)
+main_name=$(cat /proc/"$bench"/comm)
+last=$(echo "$threads" | awk '$2 ~ /^llvmpipe-[0-9]+$/ {n = NR} END {print n}')
+count=$(echo "$threads" | awk '$2 ~ /^llvmpipe-[0-9]+$/' | wc -l)
+workers=$(echo "$threads" | tail -n +"$((last + 1))" | awk -v n="$main_name" '$2 == n {print $1}' | head -n "$count")
+all=$(taskset -pc "$bench" | sed 's/.*: //')
+echo "workers: $(echo $workers) (CPUs $all)"
+for _ in $(seq "$WINDOWS"); do
+    for mode in unpinned pinned; do
+        cpu=0
+        for t in $workers; do
+            if [ "$mode" = pinned ]; then taskset -pc "$cpu" "$t" >/dev/null; else taskset -pc "$all" "$t" >/dev/null; fi
+            cpu=$((cpu + 1))
+        done
+        sleep 0.2
+        perf record -a -e sched:sched_switch -o "$OUT/sched.data" sleep "${WIN:-0.7}" >/dev/null 2>&1
+        echo "$mode: $(analyze "$OUT/sched.data" | grep -E "^idle fraction|dispatches/s" | sed 's/: median.*//' | paste -sd ';' -)"
+    done
+done
