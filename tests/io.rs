@@ -289,7 +289,14 @@ fn copied_frames_match_direct_frames() {
 /// not to; the results do not depend on it.
 #[test]
 fn cpu_workers_are_pinned_one_to_a_cpu() {
-    let pinned = common::engine();
+    // Two engines made at once, each with its own device and workers: the
+    // search for one device's workers must not take the other's.
+    let (pinned, other) = std::thread::scope(|s| {
+        let a = s.spawn(common::engine);
+        let b = s.spawn(common::engine);
+        (a.join().expect("engine"), b.join().expect("engine"))
+    });
+    assert_eq!(pinned.pinned_workers(), other.pinned_workers());
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     if pinned.device_info().device_type != "CPU" {
         assert_eq!(pinned.pinned_workers(), 0, "a GPU has no workers to pin");
