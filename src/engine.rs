@@ -74,6 +74,8 @@ pub struct EngineConfig {
     /// On a CPU device (lavapipe), leave its worker threads where the OS
     /// schedules them instead of pinning one to each CPU
     /// ([`Engine::pinned_workers`]). Also set by `RISKSEG_PIN_WORKERS=0`.
+    /// Pinning pays on an otherwise idle machine (docs/performance.md); a
+    /// pinned worker cannot leave a CPU that other busy threads share.
     pub disable_worker_pinning: bool,
 }
 
