@@ -236,25 +236,10 @@ impl Engine {
         })?;
         let devices = device::enumerate(&instance.instance)?;
         let (pd, caps) = device::select(devices, &config.device)?;
-        // llvmpipe's workers only (src/vk/workers.rs); on one CPU it starts
-        // none, and there is nothing to spread them over.
-        let cpus = workers::allowed_cpus();
-        let pin = caps.props.device_type == vk::PhysicalDeviceType::CPU
-            && caps.info.name.starts_with("llvmpipe")
-            && cpus.len() >= 2
-            && !config.disable_worker_pinning
-            && std::env::var("RISKSEG_PIN_WORKERS").as_deref() != Ok("0")
-            && std::env::var("LP_NUM_THREADS").as_deref() != Ok("0");
-        let (device, pinned) = if pin {
-            // The driver starts its threads inside vkCreateDevice.
-            let _serial = workers::CREATION.lock().unwrap_or_else(|p| p.into_inner());
-            let (before, creator) = (workers::Threads::now(), workers::own_name());
-            let device = device::create(&instance.instance, pd, &caps)?;
-            let found = workers::find_compute_workers(&before, &creator);
-            (device, workers::pin(&found, &cpus))
-        } else {
-            (device::create(&instance.instance, pd, &caps)?, 0)
-        };
+        let cpu = caps.props.device_type == vk::PhysicalDeviceType::CPU;
+        let cpus = workers::cpus_to_pin(cpu, &caps.info.name, config.disable_worker_pinning);
+        let (device, pinned) =
+            workers::pin_created(&cpus, || device::create(&instance.instance, pd, &caps))?;
         // SAFETY: the queue family and index were requested at device creation.
         let queue = unsafe { device.get_device_queue(caps.queue_family, 0) };
         Self::build(instance, pd, caps, device, queue, true, config, pinned)

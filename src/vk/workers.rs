@@ -17,22 +17,61 @@
 //! the last `llvmpipe-N` (thread ids rise in creation order). Where that
 //! shape is not found (another driver or version), nothing is pinned. On
 //! one CPU (llvmpipe then starts no workers) or with `LP_NUM_THREADS=0`
-//! the engine does not look.
+//! the engine does not look ([`cpus_to_pin`]).
 //! Engines created at the same time would see each other's threads, so
-//! creation is serialized by [`CREATION`].
+//! [`pin_created`] serializes the creations it wraps.
 
 use std::sync::Mutex;
 
+/// Environment variable that turns the pinning off: `RISKSEG_PIN_WORKERS=0`.
+pub const PIN_WORKERS_ENV: &str = "RISKSEG_PIN_WORKERS";
+
 /// Held across a CPU device's creation and the search for its workers.
-pub static CREATION: Mutex<()> = Mutex::new(());
+static CREATION: Mutex<()> = Mutex::new(());
+
+/// The CPUs to pin a device's workers to, or none: only llvmpipe's (a CPU
+/// device named `llvmpipe…`), not when `disabled`, `RISKSEG_PIN_WORKERS=0`
+/// or `LP_NUM_THREADS=0`, and not on one CPU (llvmpipe starts no workers
+/// there, and there is nothing to spread them over).
+pub fn cpus_to_pin(cpu_device: bool, name: &str, disabled: bool) -> Vec<usize> {
+    let wanted = cpu_device
+        && name.starts_with("llvmpipe")
+        && !disabled
+        && std::env::var(PIN_WORKERS_ENV).as_deref() != Ok("0")
+        && std::env::var("LP_NUM_THREADS").as_deref() != Ok("0");
+    let cpus = if wanted { allowed_cpus() } else { Vec::new() };
+    if cpus.len() >= 2 {
+        cpus
+    } else {
+        Vec::new()
+    }
+}
+
+/// Runs `create`, the device's creation, inside which the driver starts its
+/// threads, and pins the compute workers it started to `cpus` (nothing is
+/// looked for if `cpus` is empty); returns what `create` made and how many
+/// workers were pinned.
+pub fn pin_created<T, E>(
+    cpus: &[usize],
+    create: impl FnOnce() -> Result<T, E>,
+) -> Result<(T, usize), E> {
+    if cpus.is_empty() {
+        return Ok((create()?, 0));
+    }
+    let _serial = CREATION.lock().unwrap_or_else(|p| p.into_inner());
+    let (before, creator) = (Threads::now(), own_name());
+    let made = create()?;
+    let found = find_compute_workers(&before, &creator);
+    Ok((made, pin(&found, cpus)))
+}
 
 /// The process's threads: (thread id, name), by id.
 #[derive(Clone, Debug, Default)]
-pub struct Threads(Vec<(i32, String)>);
+struct Threads(Vec<(i32, String)>);
 
 impl Threads {
     /// The threads now (none where /proc cannot be read).
-    pub fn now() -> Threads {
+    fn now() -> Threads {
         let mut out = Vec::new();
         if let Ok(dir) = std::fs::read_dir("/proc/self/task") {
             for entry in dir.flatten() {
@@ -49,7 +88,7 @@ impl Threads {
 }
 
 /// The name threads created by the calling thread inherit.
-pub fn own_name() -> String {
+fn own_name() -> String {
     std::fs::read_to_string("/proc/thread-self/comm")
         .map(|s| s.trim_end().to_string())
         .unwrap_or_default()
@@ -61,7 +100,7 @@ pub fn own_name() -> String {
 /// those; `None` if the threads do not have that shape (yet: a new thread
 /// names itself when it starts, so a rasterizer can still carry the
 /// creator's name for a moment).
-pub fn compute_workers(before: &Threads, after: &Threads, creator: &str) -> Option<Vec<i32>> {
+fn compute_workers(before: &Threads, after: &Threads, creator: &str) -> Option<Vec<i32>> {
     let new: Vec<&(i32, String)> = after
         .0
         .iter()
@@ -80,7 +119,7 @@ pub fn compute_workers(before: &Threads, after: &Threads, creator: &str) -> Opti
 /// [`compute_workers`] once the new threads have named themselves: polled
 /// for up to 200 ms after the device's creation; empty if the shape never
 /// shows.
-pub fn find_compute_workers(before: &Threads, creator: &str) -> Vec<i32> {
+fn find_compute_workers(before: &Threads, creator: &str) -> Vec<i32> {
     let start = std::time::Instant::now();
     loop {
         if let Some(w) = compute_workers(before, &Threads::now(), creator) {
@@ -100,7 +139,7 @@ fn is_rasterizer(name: &str) -> bool {
 
 /// The CPUs this process may run on.
 #[cfg(target_os = "linux")]
-pub fn allowed_cpus() -> Vec<usize> {
+fn allowed_cpus() -> Vec<usize> {
     // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most
     // its size.
     let mut allowed: libc::cpu_set_t = unsafe { std::mem::zeroed() };
@@ -116,14 +155,14 @@ pub fn allowed_cpus() -> Vec<usize> {
 }
 
 #[cfg(not(target_os = "linux"))]
-pub fn allowed_cpus() -> Vec<usize> {
+fn allowed_cpus() -> Vec<usize> {
     Vec::new()
 }
 
 /// Pins worker i of `workers` to `cpus[i % cpus.len()]`; returns how many
 /// were pinned (none where the affinity call fails).
 #[cfg(target_os = "linux")]
-pub fn pin(workers: &[i32], cpus: &[usize]) -> usize {
+fn pin(workers: &[i32], cpus: &[usize]) -> usize {
     if cpus.is_empty() {
         return 0;
     }
@@ -144,7 +183,7 @@ pub fn pin(workers: &[i32], cpus: &[usize]) -> usize {
 }
 
 #[cfg(not(target_os = "linux"))]
-pub fn pin(_workers: &[i32], _cpus: &[usize]) -> usize {
+fn pin(_workers: &[i32], _cpus: &[usize]) -> usize {
     0
 }
 
