@@ -14,6 +14,7 @@ use crate::vk::command::Sync2;
 use crate::vk::device::{self, DeviceInfo, DeviceSelector};
 use crate::vk::instance::{Instance, InstanceConfig};
 use crate::vk::pipeline::{AnnealKernel, Pipelines};
+use crate::vk::spin::{self, Spinners};
 use crate::vk::workers;
 
 /// Environment variable that turns validation (with synchronization
@@ -77,6 +78,13 @@ pub struct EngineConfig {
     /// Pinning pays on an otherwise idle machine (docs/performance.md); a
     /// pinned worker cannot leave a CPU that other busy threads share.
     pub disable_worker_pinning: bool,
+    /// On a CPU device (lavapipe), start no spinner threads
+    /// ([`Engine::spinners`]). Also set by `RISKSEG_SPIN=0`. The spinners
+    /// run at `SCHED_IDLE` only while frames are in flight, taking time no
+    /// other thread wants, so that the CPUs do not halt between dispatches
+    /// (docs/performance.md, "CPUs kept awake"); the cost is that a CPU
+    /// idle between dispatches spins instead of sleeping.
+    pub disable_spin: bool,
 }
 
 /// The annealing kernel an engine uses (both compute the same function;
@@ -136,6 +144,10 @@ pub(crate) struct Context {
     /// (src/vk/workers.rs); 0 for a GPU, a caller's device, or with
     /// `EngineConfig::disable_worker_pinning`.
     pub pinned_workers: usize,
+    /// A CPU device's spinners (src/vk/spin.rs), told of every submission
+    /// this engine waits for; none for a GPU, a caller's device, or with
+    /// `EngineConfig::disable_spin`.
+    pub spinners: Option<Spinners>,
     /// False for a caller's device: riskseg destroys only what it made.
     pub owns_device: bool,
     /// Signaled by [`Engine::process_batch`]'s submission; made once.
@@ -151,6 +163,22 @@ impl Context {
 
     pub fn queue(&self) -> MutexGuard<'_, vk::Queue> {
         self.queue.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+impl Context {
+    /// A submission is in flight: the spinners, if any, spin.
+    pub fn spin_begin(&self) {
+        if let Some(s) = &self.spinners {
+            s.begin();
+        }
+    }
+
+    /// A submission counted by [`Context::spin_begin`] is done.
+    pub fn spin_end(&self) {
+        if let Some(s) = &self.spinners {
+            s.end();
+        }
     }
 }
 
@@ -240,9 +268,14 @@ impl Engine {
         let cpus = workers::cpus_to_pin(cpu, &caps.info.name, config.disable_worker_pinning);
         let (device, pinned) =
             workers::pin_created(&cpus, || device::create(&instance.instance, pd, &caps))?;
+        let spin_cpus = workers::worker_cpus(cpu, &caps.info.name);
+        let spinners = (!spin_cpus.is_empty() && spin::wanted(config.disable_spin))
+            .then(|| Spinners::start(&spin_cpus));
         // SAFETY: the queue family and index were requested at device creation.
         let queue = unsafe { device.get_device_queue(caps.queue_family, 0) };
-        Self::build(instance, pd, caps, device, queue, true, config, pinned)
+        Self::build(
+            instance, pd, caps, device, queue, true, config, pinned, spinners,
+        )
     }
 
     /// Creates an engine on the caller's Vulkan objects, owning none of
@@ -281,6 +314,7 @@ impl Engine {
             false,
             &EngineConfig::default(),
             0,
+            None,
         )
     }
 
@@ -294,6 +328,7 @@ impl Engine {
         owns_device: bool,
         config: &EngineConfig,
         pinned_workers: usize,
+        spinners: Option<Spinners>,
     ) -> Result<Engine> {
         let (disable_subgroups, anneal) = (config.disable_subgroups, config.anneal);
         // On failure, destroy the device (if ours) before the instance drops.
@@ -390,6 +425,7 @@ impl Engine {
             direct_frames: host_memory && !config.copy_frames,
             cpu_threads,
             pinned_workers,
+            spinners,
             owns_device,
             batch_fence: Mutex::new(batch_fence),
             instance,
@@ -421,6 +457,14 @@ impl Engine {
     /// `EngineConfig::disable_worker_pinning` or `RISKSEG_PIN_WORKERS=0`.
     pub fn pinned_workers(&self) -> usize {
         self.ctx.pinned_workers
+    }
+
+    /// How many spinner threads keep a CPU device's CPUs awake while this
+    /// engine's frames are in flight (src/vk/spin.rs): one per CPU on
+    /// llvmpipe with two or more CPUs; 0 on a GPU, on a caller's device, or
+    /// with `EngineConfig::disable_spin` or `RISKSEG_SPIN=0`.
+    pub fn spinners(&self) -> usize {
+        self.ctx.spinners.as_ref().map_or(0, Spinners::count)
     }
 
     /// Whether the quad shaders and the tiles kernel use their INT64
@@ -507,8 +551,12 @@ impl Engine {
             unsafe { d.queue_submit(*queue, &submit, fence) }.vk("vkQueueSubmit")
         }
         .and_then(|()| {
+            self.ctx.spin_begin();
             // SAFETY: valid fence.
-            unsafe { d.wait_for_fences(&[fence], true, u64::MAX) }.vk("vkWaitForFences")
+            let waited =
+                unsafe { d.wait_for_fences(&[fence], true, u64::MAX) }.vk("vkWaitForFences");
+            self.ctx.spin_end();
+            waited
         });
         // SAFETY: the fence is signaled or was never submitted.
         let result = result.and_then(|()| unsafe { d.reset_fences(&[fence]) }.vk("vkResetFences"));

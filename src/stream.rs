@@ -1195,6 +1195,7 @@ impl Stream {
         // externally synchronized by the mutex.
         unsafe { self.ctx.device.queue_submit(*queue, &submit, slot.fence) }.vk("vkQueueSubmit")?;
         drop(queue);
+        self.ctx.spin_begin();
         self.count += 1;
         Ok(())
     }
@@ -1212,6 +1213,7 @@ impl Stream {
         }
         self.head = (self.head + 1) % FRAMES_IN_FLIGHT;
         self.count -= 1;
+        self.ctx.spin_end();
         Ok(slot)
     }
 
@@ -1740,6 +1742,7 @@ impl Drop for Stream {
             let fence = self.slots[(self.head + i) % FRAMES_IN_FLIGHT].fence;
             // SAFETY: valid fence.
             let _ = unsafe { d.wait_for_fences(&[fence], true, u64::MAX) };
+            ctx.spin_end();
         }
         // SAFETY: no submission of this stream is pending (waited above);
         // work recorded into a caller's command buffer must have completed

@@ -190,6 +190,7 @@ impl SizeResult {
         input: &str,
         kernel: riskseg::AnnealKernel,
         pinned_workers: usize,
+        spinners: usize,
     ) -> serde_json::Value {
         json!({
             "anneal_kernel": kernel_name(kernel),
@@ -214,6 +215,7 @@ impl SizeResult {
             "k_max": params.k_max,
             "device": device,
             "pinned_workers": pinned_workers,
+            "spinners": spinners,
             "input": input,
         })
     }
@@ -620,14 +622,16 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
                     &input,
                     engine.anneal_kernel(),
                     engine.pinned_workers(),
+                    engine.spinners(),
                 )
             })
             .collect();
         println!("{}", serde_json::Value::Array(all));
     } else {
         println!(
-            "riskseg bench on {device} ({}subgroups, {}64-bit stores, {} annealing kernel{}), k={}, \
-             k_max={}, frames: {input}; GPU ms are per-frame medians, fps end to end (all streams)",
+            "riskseg bench on {device} ({}subgroups, {}64-bit stores, {} annealing kernel{}{}), \
+             k={}, k_max={}, frames: {input}; GPU ms are per-frame medians, fps end to end (all \
+             streams)",
             if engine.uses_subgroups() { "" } else { "no " },
             if engine.uses_int64() { "" } else { "no " },
             kernel_name(engine.anneal_kernel()),
@@ -635,6 +639,10 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
                 0 => String::new(),
                 1 => ", 1 worker pinned".to_string(),
                 n => format!(", {n} workers pinned"),
+            },
+            match engine.spinners() {
+                0 => String::new(),
+                n => format!(", {n} CPUs kept awake"),
             },
             params.k,
             params.k_max

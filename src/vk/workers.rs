@@ -34,10 +34,18 @@ static CREATION: Mutex<()> = Mutex::new(());
 /// or `LP_NUM_THREADS=0`, and not on one CPU (llvmpipe starts no workers
 /// there, and there is nothing to spread them over).
 pub fn cpus_to_pin(cpu_device: bool, name: &str, disabled: bool) -> Vec<usize> {
+    if disabled || std::env::var(PIN_WORKERS_ENV).as_deref() == Ok("0") {
+        return Vec::new();
+    }
+    worker_cpus(cpu_device, name)
+}
+
+/// The CPUs llvmpipe's workers run on: those this process may use, where
+/// the device is llvmpipe's, `LP_NUM_THREADS` is not 0 and there are two
+/// or more; none otherwise.
+pub fn worker_cpus(cpu_device: bool, name: &str) -> Vec<usize> {
     let wanted = cpu_device
         && name.starts_with("llvmpipe")
-        && !disabled
-        && std::env::var(PIN_WORKERS_ENV).as_deref() != Ok("0")
         && std::env::var("LP_NUM_THREADS").as_deref() != Ok("0");
     let cpus = if wanted { allowed_cpus() } else { Vec::new() };
     if cpus.len() >= 2 {

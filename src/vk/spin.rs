@@ -1,0 +1,171 @@
+//! A CPU device's CPUs kept awake while it has work in flight.
+//!
+//! lavapipe's compute workers and queue thread sleep between dispatches,
+//! and a frame is a chain of short dispatches (9 at 320x240, 100–300 µs
+//! each). On a VM whose idle vCPUs halt at once (guest halt polling off, as
+//! on the machines this was measured on), each wake-up of a halted vCPU
+//! waits for the hypervisor to run it again. So while frames are in
+//! flight, one spinner thread per CPU runs on that CPU at the lowest
+//! priority Linux has (`SCHED_IDLE`): it only takes time no other thread
+//! wants, keeps the vCPU from halting, and yields at once to a woken
+//! worker. With nothing in flight the spinners sleep. OpenCV's thread pool
+//! waits actively in the same way. Measured in docs/performance.md
+//! ("CPUs kept awake").
+//!
+//! Off with `EngineConfig::disable_spin` or `RISKSEG_SPIN=0`; started only
+//! for the devices whose workers are pinned ([`super::workers::cpus_to_pin`]).
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+
+/// Environment variable that turns the spinners off: `RISKSEG_SPIN=0`.
+pub const SPIN_ENV: &str = "RISKSEG_SPIN";
+
+/// Whether spinners may be started: not when `disabled` or `RISKSEG_SPIN=0`.
+pub fn wanted(disabled: bool) -> bool {
+    !disabled && std::env::var(SPIN_ENV).as_deref() != Ok("0")
+}
+
+#[derive(Default)]
+struct Shared {
+    /// Submissions in flight.
+    busy: AtomicUsize,
+    stop: AtomicBool,
+    /// Held to sleep on `wake` and to wake the sleepers, so that no wake-up
+    /// is lost between a spinner's check and its sleep.
+    lock: Mutex<()>,
+    wake: Condvar,
+}
+
+/// One spinner thread per CPU, joined on drop.
+pub struct Spinners {
+    shared: Arc<Shared>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Spinners {
+    /// Starts a spinner on each of `cpus` (those that fail to start are
+    /// left out).
+    pub fn start(cpus: &[usize]) -> Spinners {
+        let shared = Arc::new(Shared::default());
+        let threads = cpus
+            .iter()
+            .filter_map(|&cpu| {
+                let shared = shared.clone();
+                std::thread::Builder::new()
+                    .name(format!("riskseg-spin{cpu}"))
+                    .spawn(move || spin(&shared, cpu))
+                    .ok()
+            })
+            .collect();
+        Spinners { shared, threads }
+    }
+
+    /// How many spinners run.
+    pub fn count(&self) -> usize {
+        self.threads.len()
+    }
+
+    /// A submission is in flight.
+    pub fn begin(&self) {
+        if self.shared.busy.fetch_add(1, Ordering::AcqRel) == 0 {
+            let _held = self.shared.lock.lock().unwrap_or_else(|p| p.into_inner());
+            self.shared.wake.notify_all();
+        }
+    }
+
+    /// A submission [`Spinners::begin`] counted has finished (or will never
+    /// be waited for).
+    pub fn end(&self) {
+        // Never below zero, whatever a caller's error path does.
+        let _ = self
+            .shared
+            .busy
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| n.checked_sub(1));
+    }
+}
+
+impl Drop for Spinners {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Release);
+        {
+            let _held = self.shared.lock.lock().unwrap_or_else(|p| p.into_inner());
+            self.shared.wake.notify_all();
+        }
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl std::fmt::Debug for Spinners {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Spinners")
+            .field("count", &self.threads.len())
+            .field("busy", &self.shared.busy.load(Ordering::Relaxed))
+            .finish()
+    }
+}
+
+/// The spinner's body: pinned to `cpu` at `SCHED_IDLE`, it spins while
+/// anything is in flight and sleeps otherwise.
+fn spin(shared: &Shared, cpu: usize) {
+    lower_to_idle(cpu);
+    loop {
+        if shared.stop.load(Ordering::Acquire) {
+            return;
+        }
+        if shared.busy.load(Ordering::Acquire) > 0 {
+            // A plain load loop, no PAUSE: a hypervisor's pause-loop
+            // exiting could take the vCPU away, the opposite of the point.
+            for _ in 0..64 {
+                std::hint::black_box(shared.busy.load(Ordering::Relaxed));
+            }
+            continue;
+        }
+        let mut held = shared.lock.lock().unwrap_or_else(|p| p.into_inner());
+        while shared.busy.load(Ordering::Acquire) == 0 && !shared.stop.load(Ordering::Acquire) {
+            held = shared.wake.wait(held).unwrap_or_else(|p| p.into_inner());
+        }
+    }
+}
+
+/// Pins the calling thread to `cpu` and lowers it to `SCHED_IDLE`; where
+/// either call fails the thread still spins, which costs only the time no
+/// other thread wanted.
+#[cfg(target_os = "linux")]
+fn lower_to_idle(cpu: usize) {
+    // SAFETY: cpu_set_t is plain data.
+    let mut one: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: the CPU index came from the allowed set, below CPU_SETSIZE.
+    unsafe { libc::CPU_SET(cpu, &mut one) };
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: valid set and parameters for the calling thread (id 0).
+    unsafe {
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &one);
+        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn lower_to_idle(_cpu: usize) {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spinners_start_count_and_stop() {
+        let s = Spinners::start(&[0, 0]);
+        assert_eq!(s.count(), 2);
+        s.begin();
+        s.begin();
+        s.end();
+        s.end();
+        // An extra end stays at zero.
+        s.end();
+        assert_eq!(s.shared.busy.load(Ordering::Relaxed), 0);
+        s.begin();
+        drop(s); // joins while busy
+    }
+}
