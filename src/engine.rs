@@ -78,13 +78,14 @@ pub struct EngineConfig {
     /// Pinning pays on an otherwise idle machine (docs/performance.md); a
     /// pinned worker cannot leave a CPU that other busy threads share.
     pub disable_worker_pinning: bool,
-    /// On a CPU device (lavapipe), start no spinner threads
-    /// ([`Engine::spinners`]). Also set by `RISKSEG_SPIN=0`. The spinners
-    /// run at `SCHED_IDLE` only while frames are in flight, taking time no
-    /// other thread wants, so that the CPUs do not halt between dispatches
-    /// (docs/performance.md, "CPUs kept awake"); the cost is that a CPU
-    /// idle between dispatches spins instead of sleeping.
-    pub disable_spin: bool,
+    /// On a CPU device (lavapipe) with two or more CPUs, keep the CPUs
+    /// from halting between dispatches while frames are in flight: one
+    /// spinner thread per CPU at `SCHED_IDLE` ([`Engine::spinners`]). Also
+    /// set by `RISKSEG_SPIN=1`. Off by default: on a 2-vCPU VM it was
+    /// faster while the VM was slow and slower while it was fast
+    /// (docs/performance.md, "CPUs kept awake"); and a CPU idle between
+    /// dispatches spins instead of sleeping.
+    pub spin: bool,
 }
 
 /// The annealing kernel an engine uses (both compute the same function;
@@ -145,8 +146,8 @@ pub(crate) struct Context {
     /// `EngineConfig::disable_worker_pinning`.
     pub pinned_workers: usize,
     /// A CPU device's spinners (src/vk/spin.rs), told of every submission
-    /// this engine waits for; none for a GPU, a caller's device, or with
-    /// `EngineConfig::disable_spin`.
+    /// this engine waits for; none for a GPU, a caller's device, or without
+    /// `EngineConfig::spin`.
     pub spinners: Option<Spinners>,
     /// False for a caller's device: riskseg destroys only what it made.
     pub owns_device: bool,
@@ -269,7 +270,7 @@ impl Engine {
         let (device, pinned) =
             workers::pin_created(&cpus, || device::create(&instance.instance, pd, &caps))?;
         let spin_cpus = workers::worker_cpus(cpu, &caps.info.name);
-        let spinners = (!spin_cpus.is_empty() && spin::wanted(config.disable_spin))
+        let spinners = (!spin_cpus.is_empty() && spin::wanted(config.spin))
             .then(|| Spinners::start(&spin_cpus));
         // SAFETY: the queue family and index were requested at device creation.
         let queue = unsafe { device.get_device_queue(caps.queue_family, 0) };
@@ -461,8 +462,8 @@ impl Engine {
 
     /// How many spinner threads keep a CPU device's CPUs awake while this
     /// engine's frames are in flight (src/vk/spin.rs): one per CPU on
-    /// llvmpipe with two or more CPUs; 0 on a GPU, on a caller's device, or
-    /// with `EngineConfig::disable_spin` or `RISKSEG_SPIN=0`.
+    /// llvmpipe with two or more CPUs, with `EngineConfig::spin` or
+    /// `RISKSEG_SPIN=1`; 0 otherwise, on a GPU and on a caller's device.
     pub fn spinners(&self) -> usize {
         self.ctx.spinners.as_ref().map_or(0, Spinners::count)
     }

@@ -216,7 +216,7 @@ fn main() -> ExitCode {
 }
 
 /// `--device`, `--no-subgroups`, `--no-int64`, `--anneal`, `--copy-frames`,
-/// `--no-pin-workers` and `--no-spin`, shared by `run` and `bench`.
+/// `--no-pin-workers` and `--spin`, shared by `run` and `bench`.
 #[derive(Args)]
 struct EngineArgs {
     /// Device index or part of its name (see `riskseg devices`).
@@ -239,10 +239,10 @@ struct EngineArgs {
     /// them instead of one to each CPU (also RISKSEG_PIN_WORKERS=0).
     #[arg(long)]
     no_pin_workers: bool,
-    /// On a CPU device, start no idle-priority spinner threads to keep the
-    /// CPUs awake while frames are in flight (also RISKSEG_SPIN=0).
+    /// On a CPU device, keep the CPUs awake while frames are in flight with
+    /// one idle-priority spinner thread per CPU (also RISKSEG_SPIN=1).
     #[arg(long)]
-    no_spin: bool,
+    spin: bool,
 }
 
 impl From<EngineArgs> for cli::run::EngineOptions {
@@ -254,7 +254,7 @@ impl From<EngineArgs> for cli::run::EngineOptions {
             anneal: a.anneal.into(),
             copy_frames: a.copy_frames,
             no_pin_workers: a.no_pin_workers,
-            no_spin: a.no_spin,
+            spin: a.spin,
         }
     }
 }

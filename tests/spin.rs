@@ -46,10 +46,12 @@ const HZ: u64 = 100;
 
 #[test]
 fn spinners_run_at_idle_priority_only_while_frames_are_in_flight() {
-    let engine = common::engine();
+    let engine = common::engine_config(EngineConfig {
+        spin: true,
+        ..EngineConfig::validated()
+    });
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let default = std::env::var("LP_NUM_THREADS").as_deref() != Ok("0")
-        && std::env::var("RISKSEG_SPIN").as_deref() != Ok("0");
+    let default = std::env::var("LP_NUM_THREADS").as_deref() != Ok("0");
     let cpu = engine.device_info().device_type == "CPU"
         && engine.device_info().name.starts_with("llvmpipe");
     if !(cpu && cpus >= 2 && default) {
@@ -107,12 +109,12 @@ fn spinners_run_at_idle_priority_only_while_frames_are_in_flight() {
     idle("after a stream was dropped with frames in flight");
     common::assert_no_validation_errors(&engine);
 
-    // The same results without spinners.
-    let plain = common::engine_config(EngineConfig {
-        disable_spin: true,
-        ..EngineConfig::validated()
-    });
-    assert_eq!(plain.spinners(), 0);
+    // The same results without spinners (the default, unless
+    // RISKSEG_SPIN=1 is set).
+    let plain = common::engine();
+    if std::env::var("RISKSEG_SPIN").as_deref() != Ok("1") {
+        assert_eq!(plain.spinners(), 0, "spinners are opt-in");
+    }
     let mut s = plain
         .create_stream(w, h, &Params::default())
         .expect("stream");

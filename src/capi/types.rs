@@ -304,7 +304,7 @@ impl riskseg_engine_config {
             disable_int64: false,
             copy_frames: false,
             disable_worker_pinning: false,
-            disable_spin: false,
+            spin: false,
         })
     }
 }

@@ -81,8 +81,8 @@ pub struct EngineOptions {
     pub copy_frames: bool,
     /// Leave a CPU device's worker threads unpinned.
     pub no_pin_workers: bool,
-    /// Start no spinners on a CPU device.
-    pub no_spin: bool,
+    /// Keep a CPU device's CPUs awake with spinners.
+    pub spin: bool,
 }
 
 impl EngineOptions {
@@ -98,7 +98,7 @@ impl EngineOptions {
             disable_int64: self.no_int64,
             copy_frames: self.copy_frames,
             disable_worker_pinning: self.no_pin_workers,
-            disable_spin: self.no_spin,
+            spin: self.spin,
         }
     }
 }

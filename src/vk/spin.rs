@@ -4,26 +4,27 @@
 //! and a frame is a chain of short dispatches (9 at 320x240, 100–300 µs
 //! each). On a VM whose idle vCPUs halt at once (guest halt polling off, as
 //! on the machines this was measured on), each wake-up of a halted vCPU
-//! waits for the hypervisor to run it again. So while frames are in
-//! flight, one spinner thread per CPU runs on that CPU at the lowest
-//! priority Linux has (`SCHED_IDLE`): it only takes time no other thread
-//! wants, keeps the vCPU from halting, and yields at once to a woken
-//! worker. With nothing in flight the spinners sleep. OpenCV's thread pool
-//! waits actively in the same way. Measured in docs/performance.md
-//! ("CPUs kept awake").
+//! waits for the hypervisor to run it again. With spinners on, while frames
+//! are in flight one thread per CPU runs on that CPU at the lowest priority
+//! Linux has (`SCHED_IDLE`): it only takes time no other thread wants,
+//! keeps the vCPU from halting, and yields at once to a woken worker. With
+//! nothing in flight the spinners sleep.
 //!
-//! Off with `EngineConfig::disable_spin` or `RISKSEG_SPIN=0`; started only
-//! for the devices whose workers are pinned ([`super::workers::cpus_to_pin`]).
+//! Off by default: measured on a 2-vCPU VM they made riskseg 15–22 % faster
+//! end to end at 320x240 while the VM was slow and 9–13 % slower while it was
+//! fast (docs/performance.md, "CPUs kept awake"). On with
+//! `EngineConfig::spin` or `RISKSEG_SPIN=1`, for the devices whose workers
+//! the engine looks for ([`super::workers::worker_cpus`]).
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 
-/// Environment variable that turns the spinners off: `RISKSEG_SPIN=0`.
+/// Environment variable that turns the spinners on: `RISKSEG_SPIN=1`.
 pub const SPIN_ENV: &str = "RISKSEG_SPIN";
 
-/// Whether spinners may be started: not when `disabled` or `RISKSEG_SPIN=0`.
-pub fn wanted(disabled: bool) -> bool {
-    !disabled && std::env::var(SPIN_ENV).as_deref() != Ok("0")
+/// Whether spinners are wanted: when `enabled` or `RISKSEG_SPIN=1`.
+pub fn wanted(enabled: bool) -> bool {
+    enabled || std::env::var(SPIN_ENV).as_deref() == Ok("1")
 }
 
 #[derive(Default)]
