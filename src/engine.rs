@@ -165,9 +165,7 @@ impl Context {
     pub fn queue(&self) -> MutexGuard<'_, vk::Queue> {
         self.queue.lock().unwrap_or_else(|p| p.into_inner())
     }
-}
 
-impl Context {
     /// A submission is in flight: the spinners, if any, spin.
     pub fn spin_begin(&self) {
         if let Some(s) = &self.spinners {
