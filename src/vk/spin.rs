@@ -10,9 +10,9 @@
 //! keeps the vCPU from halting, and yields at once to a woken worker. With
 //! nothing in flight the spinners sleep.
 //!
-//! Off by default: measured on a 2-vCPU VM they made riskseg 15–22 % faster
-//! end to end at 320x240 while the VM was slow and 9–13 % slower while it was
-//! fast (docs/performance.md, "CPUs kept awake"). On with
+//! Off by default: measured on a 2-vCPU VM they made riskseg about 15 %
+//! faster end to end at 320x240 while the VM was slow and 11–13 % slower
+//! while it was fast (docs/performance.md, "CPUs kept awake"). On with
 //! `EngineConfig::spin` or `RISKSEG_SPIN=1`, for the devices whose workers
 //! the engine looks for ([`super::workers::worker_cpus`]).
 
