@@ -264,12 +264,16 @@ impl Engine {
         let devices = device::enumerate(&instance.instance)?;
         let (pd, caps) = device::select(devices, &config.device)?;
         let cpu = caps.props.device_type == vk::PhysicalDeviceType::CPU;
-        let cpus = workers::cpus_to_pin(cpu, &caps.info.name, config.disable_worker_pinning);
+        let cpus = workers::worker_cpus(cpu, &caps.info.name);
+        let pin: &[usize] = if workers::pin_wanted(config.disable_worker_pinning) {
+            &cpus
+        } else {
+            &[]
+        };
         let (device, pinned) =
-            workers::pin_created(&cpus, || device::create(&instance.instance, pd, &caps))?;
-        let spin_cpus = workers::worker_cpus(cpu, &caps.info.name);
-        let spinners = (!spin_cpus.is_empty() && spin::wanted(config.spin))
-            .then(|| Spinners::start(&spin_cpus));
+            workers::pin_created(pin, || device::create(&instance.instance, pd, &caps))?;
+        let spinners =
+            (!cpus.is_empty() && spin::wanted(config.spin)).then(|| Spinners::start(&cpus));
         // SAFETY: the queue family and index were requested at device creation.
         let queue = unsafe { device.get_device_queue(caps.queue_family, 0) };
         Self::build(

@@ -134,22 +134,15 @@ fn spin(shared: &Shared, cpu: usize) {
 /// Pins the calling thread to `cpu` and lowers it to `SCHED_IDLE`; where
 /// either call fails the thread still spins, which costs only the time no
 /// other thread wanted.
-#[cfg(target_os = "linux")]
 fn lower_to_idle(cpu: usize) {
-    // SAFETY: cpu_set_t is plain data.
-    let mut one: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    // SAFETY: the CPU index came from the allowed set, below CPU_SETSIZE.
-    unsafe { libc::CPU_SET(cpu, &mut one) };
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: valid set and parameters for the calling thread (id 0).
-    unsafe {
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &one);
-        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
+    super::workers::pin_thread(0, cpu);
+    #[cfg(target_os = "linux")]
+    {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: valid parameters for the calling thread (id 0).
+        unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
     }
 }
-
-#[cfg(not(target_os = "linux"))]
-fn lower_to_idle(_cpu: usize) {}
 
 #[cfg(test)]
 mod tests {

@@ -17,7 +17,7 @@
 //! the last `llvmpipe-N` (thread ids rise in creation order). Where that
 //! shape is not found (another driver or version), nothing is pinned. On
 //! one CPU (llvmpipe then starts no workers) or with `LP_NUM_THREADS=0`
-//! the engine does not look ([`cpus_to_pin`]).
+//! the engine does not look ([`worker_cpus`]).
 //! Engines created at the same time would see each other's threads, so
 //! [`pin_created`] serializes the creations it wraps.
 
@@ -29,20 +29,17 @@ pub const PIN_WORKERS_ENV: &str = "RISKSEG_PIN_WORKERS";
 /// Held across a CPU device's creation and the search for its workers.
 static CREATION: Mutex<()> = Mutex::new(());
 
-/// The CPUs to pin a device's workers to, or none: only llvmpipe's (a CPU
-/// device named `llvmpipe…`), not when `disabled`, `RISKSEG_PIN_WORKERS=0`
-/// or `LP_NUM_THREADS=0`, and not on one CPU (llvmpipe starts no workers
-/// there, and there is nothing to spread them over).
-pub fn cpus_to_pin(cpu_device: bool, name: &str, disabled: bool) -> Vec<usize> {
-    if disabled || std::env::var(PIN_WORKERS_ENV).as_deref() == Ok("0") {
-        return Vec::new();
-    }
-    worker_cpus(cpu_device, name)
+/// Whether to pin: not when `disabled` or `RISKSEG_PIN_WORKERS=0`. The
+/// CPUs to pin to are [`worker_cpus`].
+pub fn pin_wanted(disabled: bool) -> bool {
+    !disabled && std::env::var(PIN_WORKERS_ENV).as_deref() != Ok("0")
 }
 
 /// The CPUs llvmpipe's workers run on: those this process may use, where
-/// the device is llvmpipe's, `LP_NUM_THREADS` is not 0 and there are two
-/// or more; none otherwise.
+/// the device is llvmpipe's (a CPU device named `llvmpipe…`),
+/// `LP_NUM_THREADS` is not 0 and there are two or more (llvmpipe starts no
+/// workers on one CPU, and there is nothing to spread them over); none
+/// otherwise. Pinning and the spinners both use this list.
 pub fn worker_cpus(cpu_device: bool, name: &str) -> Vec<usize> {
     let wanted = cpu_device
         && name.starts_with("llvmpipe")
@@ -169,30 +166,33 @@ fn allowed_cpus() -> Vec<usize> {
 
 /// Pins worker i of `workers` to `cpus[i % cpus.len()]`; returns how many
 /// were pinned (none where the affinity call fails).
-#[cfg(target_os = "linux")]
 fn pin(workers: &[i32], cpus: &[usize]) -> usize {
     if cpus.is_empty() {
         return 0;
     }
-    let size = std::mem::size_of::<libc::cpu_set_t>();
-    let mut pinned = 0;
-    for (i, &tid) in workers.iter().enumerate() {
-        // SAFETY: cpu_set_t is plain data.
-        let mut one: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-        // SAFETY: the CPU index came from allowed_cpus, below CPU_SETSIZE.
-        unsafe { libc::CPU_SET(cpus[i % cpus.len()], &mut one) };
-        // SAFETY: a valid set; a thread id of this process (one that has
-        // exited since fails with ESRCH, which is only not counted).
-        if unsafe { libc::sched_setaffinity(tid, size, &one) } == 0 {
-            pinned += 1;
-        }
-    }
-    pinned
+    // A thread that has exited since fails (ESRCH) and is only not counted.
+    workers
+        .iter()
+        .enumerate()
+        .filter(|&(i, &tid)| pin_thread(tid, cpus[i % cpus.len()]))
+        .count()
+}
+
+/// Pins thread `tid` of this process (0: the calling thread) to `cpu`, one
+/// of [`worker_cpus`]; false where the call fails.
+#[cfg(target_os = "linux")]
+pub fn pin_thread(tid: i32, cpu: usize) -> bool {
+    // SAFETY: cpu_set_t is plain data.
+    let mut one: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: the CPU index came from allowed_cpus, below CPU_SETSIZE.
+    unsafe { libc::CPU_SET(cpu, &mut one) };
+    // SAFETY: a valid set and a thread id of this process.
+    unsafe { libc::sched_setaffinity(tid, std::mem::size_of::<libc::cpu_set_t>(), &one) == 0 }
 }
 
 #[cfg(not(target_os = "linux"))]
-fn pin(_workers: &[i32], _cpus: &[usize]) -> usize {
-    0
+pub fn pin_thread(_tid: i32, _cpu: usize) -> bool {
+    false
 }
 
 #[cfg(test)]
