@@ -13,6 +13,12 @@
 # aside between builds. $ARGS_A and $ARGS_B are extra `bench` options for
 # each side, so that one binary can be compared with itself:
 #   ARGS_A=--no-pin-workers scripts/ab.sh BIN BIN 10 320x240 300
+# $PRE_A and $PRE_B are shell commands run before each run of that side
+# (a setting of the machine switched per side), $POST one run at the end:
+#   H=/sys/module/haltpoll/parameters/guest_halt_poll_ns
+#   PRE_A="echo 0 >$H" PRE_B="echo 200000 >$H" POST="echo 0 >$H" \
+#       scripts/ab.sh BIN BIN 8 320x240 300
+# The summary also counts the pairs in which B had the higher fps.
 set -euo pipefail
 A=$1
 B=$2
@@ -24,9 +30,14 @@ for _ in $(seq "$ROUNDS"); do
     for v in A B; do
         bin=$A
         extra=${ARGS_A:-}
+        pre=${PRE_A:-}
         if [ "$v" = B ]; then
             bin=$B
             extra=${ARGS_B:-}
+            pre=${PRE_B:-}
+        fi
+        if [ -n "$pre" ]; then
+            eval "$pre"
         fi
         # shellcheck disable=SC2086 # the extra options split on spaces
         "$bin" bench ${INPUT:+"$INPUT"} --size "$SIZE" --frames "$FRAMES" --warmup "$WARMUP" $extra --json 2>/dev/null |
@@ -41,4 +52,9 @@ for line in sys.stdin:
     rows.setdefault(v, []).append((float(fps), dict((k, float(x)) for k, x in (p.split('=') for p in kv))))
 for v, rs in sorted(rows.items()):
     med = {k: st.median(r[1][k] for r in rs) for k in rs[0][1]}
-    print(v, 'median fps', round(st.median(r[0] for r in rs), 2), ' '.join(f'{k}={m:.2f}' for k, m in med.items()))"
+    print(v, 'median fps', round(st.median(r[0] for r in rs), 2), ' '.join(f'{k}={m:.2f}' for k, m in med.items()))
+pairs = list(zip(rows.get('A', []), rows.get('B', [])))
+print('B higher fps in', sum(b[0] > a[0] for a, b in pairs), 'of', len(pairs), 'pairs')"
+if [ -n "${POST:-}" ]; then
+    eval "$POST"
+fi

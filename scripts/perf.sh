@@ -36,6 +36,10 @@ rustc -O --edition 2021 scripts/memcpy_bw.rs -o "$OUT/memcpy_bw"
     echo "cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')"
     echo "cores=$(nproc)"
     echo "load_before=$(cut -d' ' -f1-3 /proc/loadavg)"
+    # The guest's idle polling decides how fast a halted vCPU wakes
+    # (docs/performance.md, "Idle polling of the guest").
+    echo "cpuidle=$(cat /sys/devices/system/cpu/cpuidle/current_driver 2>/dev/null || echo none)"
+    echo "guest_halt_poll_ns=$(cat /sys/module/haltpoll/parameters/guest_halt_poll_ns 2>/dev/null || echo none)"
     echo "commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo +dirty)"
     echo "dataset=$DATASET"
 } >"$OUT/machine.txt"

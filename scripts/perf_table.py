@@ -82,6 +82,7 @@ def main():
     print(f"Measured {machine.get('date', '?')} on {machine.get('cpu', '?')}, "
           f"{machine.get('cores', '?')} cores, {device} ({driver}); "
           f"load average before {machine.get('load_before', '?')}, after {machine.get('load_after', '?')}; "
+          f"cpuidle {machine.get('cpuidle', '?')}, guest_halt_poll_ns {machine.get('guest_halt_poll_ns', '?')}; "
           f"commit {machine.get('commit', '?')}; frames of {machine.get('dataset', '?')}.")
     print(f"Host memcpy: " + ", ".join(
         f"{m['threads']} thread(s) {float(m['copied_gbps']):.1f} GB/s copied = {float(m['moved_gbps']):.1f} GB/s moved"
