@@ -84,7 +84,9 @@ pub struct EngineConfig {
     /// set by `RISKSEG_SPIN=1`. Off by default: on a 2-vCPU VM it was
     /// faster while the VM was slow and slower while it was fast
     /// (docs/performance.md, "CPUs kept awake"); and a CPU idle between
-    /// dispatches spins instead of sleeping.
+    /// dispatches spins instead of sleeping. On a KVM guest, the guest's
+    /// halt polling, a machine setting, does better where it may be set
+    /// (`vk::workers::guest_halt_poll_ns`).
     pub spin: bool,
 }
 

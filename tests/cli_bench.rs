@@ -62,6 +62,11 @@ fn synthetic_sizes_json_and_plot() {
     check_object(&rs[1], "40x24", 2, 1);
     assert_eq!(rs[0]["input"], "synthetic");
     assert_eq!(rs[0]["k"], 10);
+    // The guest's idle polling as the machine has it, on a CPU device
+    // (null on a GPU and off a haltpoll guest).
+    let cpu = rs[0]["device"].as_str().unwrap().starts_with("llvmpipe");
+    let want = riskseg::vk::workers::guest_halt_poll_ns().filter(|_| cpu);
+    assert_eq!(rs[0]["guest_halt_poll_ns"].as_u64(), want);
     let img = decode(&plot).into_rgb8();
     assert_eq!(img.dimensions(), (1000, 560));
     // The annealing colour of the chart is there.

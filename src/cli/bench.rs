@@ -161,6 +161,17 @@ pub struct SizeResult {
     pub host_staging_bytes: u64,
 }
 
+/// What every size's JSON object says of the engine and the machine.
+pub struct Setup<'a> {
+    pub device: &'a str,
+    pub input: &'a str,
+    pub kernel: riskseg::AnnealKernel,
+    pub pinned_workers: usize,
+    pub spinners: usize,
+    /// The guest's idle polling on a CPU device (`vk::workers::guest_halt_poll_ns`).
+    pub guest_halt_poll_ns: Option<u64>,
+}
+
 impl SizeResult {
     /// Wall-clock milliseconds per frame (of one stream), from the fps.
     pub fn frame_ms(&self) -> f64 {
@@ -183,15 +194,8 @@ impl SizeResult {
     }
 
     /// The JSON object of this size.
-    pub fn json(
-        &self,
-        device: &str,
-        params: &Params,
-        input: &str,
-        kernel: riskseg::AnnealKernel,
-        pinned_workers: usize,
-        spinners: usize,
-    ) -> serde_json::Value {
+    pub fn json(&self, setup: &Setup<'_>, params: &Params) -> serde_json::Value {
+        let kernel = setup.kernel;
         json!({
             "anneal_kernel": kernel_name(kernel),
             "anneal_steps_per_dispatch": kernel.steps(),
@@ -213,10 +217,11 @@ impl SizeResult {
             "host_staging_bytes": self.host_staging_bytes,
             "k": params.k,
             "k_max": params.k_max,
-            "device": device,
-            "pinned_workers": pinned_workers,
-            "spinners": spinners,
-            "input": input,
+            "device": setup.device,
+            "pinned_workers": setup.pinned_workers,
+            "spinners": setup.spinners,
+            "guest_halt_poll_ns": setup.guest_halt_poll_ns,
+            "input": setup.input,
         })
     }
 
@@ -612,24 +617,32 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
         super::output::write_path_atomic(path, &bytes)?;
     }
     let input = source.label();
+    // Only a CPU device's workers wait on idle vCPUs.
+    let cpu_device = engine.device_info().device_type == "CPU";
+    let halt_poll = if cpu_device {
+        riskseg::vk::workers::guest_halt_poll_ns()
+    } else {
+        None
+    };
     if opts.json {
         let all: Vec<serde_json::Value> = results
             .iter()
             .map(|r| {
-                r.json(
-                    &device,
-                    &params,
-                    &input,
-                    engine.anneal_kernel(),
-                    engine.pinned_workers(),
-                    engine.spinners(),
-                )
+                let setup = Setup {
+                    device: &device,
+                    input: &input,
+                    kernel: engine.anneal_kernel(),
+                    pinned_workers: engine.pinned_workers(),
+                    spinners: engine.spinners(),
+                    guest_halt_poll_ns: halt_poll,
+                };
+                r.json(&setup, &params)
             })
             .collect();
         println!("{}", serde_json::Value::Array(all));
     } else {
         println!(
-            "riskseg bench on {device} ({}subgroups, {}64-bit stores, {} annealing kernel{}{}), \
+            "riskseg bench on {device} ({}subgroups, {}64-bit stores, {} annealing kernel{}{}{}), \
              k={}, k_max={}, frames: {input}; GPU ms are per-frame medians, fps end to end (all \
              streams)",
             if engine.uses_subgroups() { "" } else { "no " },
@@ -643,6 +656,10 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
             match engine.spinners() {
                 0 => String::new(),
                 n => format!(", {n} CPUs kept awake"),
+            },
+            match halt_poll {
+                None => String::new(),
+                Some(ns) => format!(", guest_halt_poll_ns {ns}"),
             },
             params.k,
             params.k_max

@@ -195,6 +195,29 @@ pub fn pin_thread(_tid: i32, _cpu: usize) -> bool {
     false
 }
 
+/// The guest's idle polling where Linux runs as a KVM guest with the
+/// `haltpoll` cpuidle driver: how many nanoseconds an idle vCPU polls
+/// before it halts (`guest_halt_poll_ns`); `None` with another idle driver,
+/// off Linux, or where the files cannot be read. At 0 an idle vCPU halts at
+/// once, so every wake-up of a worker between two dispatches waits for the
+/// hypervisor: on this project's 2-vCPU VM, at 320x240, the kernel's
+/// default of 200,000 ran riskseg 9 to 27 % faster and beat the spinners
+/// of src/vk/spin.rs in 10 of 10 pairs (docs/performance.md, "Idle polling
+/// of the guest"). A machine setting, which riskseg reports and never
+/// changes.
+pub fn guest_halt_poll_ns() -> Option<u64> {
+    let driver = std::fs::read_to_string("/sys/devices/system/cpu/cpuidle/current_driver").ok()?;
+    let ns = std::fs::read_to_string("/sys/module/haltpoll/parameters/guest_halt_poll_ns").ok()?;
+    parse_halt_poll(&driver, &ns)
+}
+
+fn parse_halt_poll(driver: &str, ns: &str) -> Option<u64> {
+    if driver.trim() != "haltpoll" {
+        return None;
+    }
+    ns.trim().parse().ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -236,6 +259,14 @@ mod tests {
         assert_eq!(compute_workers(&before, &gpu, "riskseg"), None);
         assert!(!is_rasterizer("llvmpipe-"));
         assert!(!is_rasterizer("llvmpipe-x"));
+    }
+
+    #[test]
+    fn halt_polling_is_read_only_from_the_haltpoll_driver() {
+        assert_eq!(parse_halt_poll("haltpoll\n", "0\n"), Some(0));
+        assert_eq!(parse_halt_poll("haltpoll\n", "200000\n"), Some(200_000));
+        assert_eq!(parse_halt_poll("intel_idle\n", "0\n"), None);
+        assert_eq!(parse_halt_poll("haltpoll\n", "x\n"), None);
     }
 
     #[test]
