@@ -103,10 +103,14 @@ layout(std430, set = 0, binding = 7) buffer Aux { uint8_t aux[]; };
 // Known pixels (the robot, from the caller's mask), one bit per pixel.
 layout(std430, set = 0, binding = 8) readonly buffer Mask { uint mask[]; };
 // Prototype replacement, gathered by learn4.comp and done by replace4.comp
-// (src/stream.rs `Buf::Replace`): the quads with a pixel to replace, and
-// their count (zeroed by a fill at the start of every frame that learns).
+// on a GPU, by learn4.comp's own workgroups on a CPU device (src/stream.rs
+// `Buf::Replace`): the quads with a pixel to replace, and their counts
+// (zeroed by a fill at the start of every frame that learns). On a GPU one
+// list from entry 0 and count 0; on a CPU device workgroup w lists the
+// quads of its share of the frame from its share's first quad on, counted
+// in count w.
 layout(std430, set = 0, binding = 9) buffer Replace { uint replace_list[]; };
-layout(std430, set = 0, binding = 10) buffer ReplaceCount { uint replace_count; };
+layout(std430, set = 0, binding = 10) buffer ReplaceCount { uint replace_counts[]; };
 // Slots in use, one byte per pixel (pixel 4q + c in byte c of word q):
 // 1 + the highest occupied slot, 0 for none; every slot from it on is
 // empty, so the quad shaders stop their prototype loops there

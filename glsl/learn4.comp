@@ -18,10 +18,14 @@
 // On a CPU device (RUN > 0) a few SIMD groups walk the frame in runs of RUN
 // quads instead of one invocation per quad: 2 workgroups instead of 8,104
 // at 1920x1080 on two threads, and learning about a third faster on
-// lavapipe (docs/algorithm.md §1 "Dispatch", docs/performance.md).
+// lavapipe (docs/algorithm.md §1 "Dispatch", docs/performance.md). There
+// each workgroup then learns the quads it listed itself (replace.glsl),
+// after a workgroup barrier, so replace4.comp's dispatch, and the wake-up
+// of lavapipe's workers for it, is not needed.
 #extension GL_EXT_control_flow_attributes : require
 #define QUAD
 #include "common.glsl"
+#include "replace.glsl"
 
 // Quads per run (0: one invocation per quad, the GPU's grid) and the SIMD
 // width the runs are walked in (the device's subgroup size).
@@ -30,8 +34,9 @@ layout(constant_id = 2) const uint LANES = 8u;
 
 const float CALIB_CLIP = 1e-4;
 
-// Learns quad q (pixels 4q .. 4q + 3).
-void learn_quad(uint q) {
+// Learns quad q (pixels 4q .. 4q + 3), listing it from entry `base` on,
+// counted in count `list`.
+void learn_quad(uint q, uint list, uint base) {
     uint nq = pc.npix >> 2;
     if (q >= nq) {
         return;
@@ -72,28 +77,43 @@ void learn_quad(uint q) {
         aux4[q] = auxw | skip;
     }
     if (replaces != 0u) {
-        replace_list[atomicAdd(replace_count, 1u)] = q;
+        replace_list[base + atomicAdd(replace_counts[list], 1u)] = q;
     }
 }
 
-// RUN > 0: SIMD group g of G takes runs g, g + G, g + 2G, …, each a
-// contiguous RUN quads, LANES at a time, so that each SIMD group reads and
-// writes one forward stream per buffer. The host sizes the grid so that no
-// SIMD group's loop passes reach llvmpipe's limit (src/vk/pipeline.rs
-// `learn_groups`).
+// RUN > 0: workgroup w of W takes a contiguous share of the runs of RUN
+// quads, ceil(runs / W) of them; its SIMD group g of G takes the share's
+// runs g, g + G, g + 2G, …, LANES quads at a time, so that each SIMD group
+// reads and writes one forward stream per buffer. The workgroup lists its
+// replacing quads from its share's first quad on (a share holds at most
+// that many), then, after the barrier, learns them, an invocation a quad
+// at a time. The host sizes the grid so that no SIMD group's loop passes,
+// the walk's and the list's together, reach llvmpipe's limit
+// (src/vk/pipeline.rs `learn_groups`).
 void main() {
     if (RUN == 0u) {
-        learn_quad(pixel_index());
+        learn_quad(pixel_index(), 0u, 0u);
         return;
     }
-    uint inv = pixel_index();
-    uint lane = inv % LANES;
-    uint simd_groups = gl_NumWorkGroups.x * gl_NumWorkGroups.y * gl_NumWorkGroups.z
-        * (gl_WorkGroupSize.x / LANES);
+    uint w = gl_WorkGroupID.x; // the grid is [W, 1, 1]
+    uint local = gl_LocalInvocationIndex;
+    uint lane = local % LANES;
+    uint simd_groups = gl_WorkGroupSize.x / LANES;
     uint runs = ((pc.npix >> 2) + RUN - 1u) / RUN;
-    for (uint r = inv / LANES; r < runs; r += simd_groups) {
+    uint share = (runs + gl_NumWorkGroups.x - 1u) / gl_NumWorkGroups.x;
+    uint first = w * share;
+    uint end = min(first + share, runs);
+    uint base = first * RUN;
+    for (uint r = first + local / LANES; r < end; r += simd_groups) {
         for (uint j = lane; j < RUN; j += LANES) {
-            learn_quad(r * RUN + j);
+            learn_quad(r * RUN + j, w, base);
         }
+    }
+    // The list and its count, and aux, as this workgroup wrote them.
+    memoryBarrier();
+    barrier();
+    uint listed = replace_counts[w];
+    for (uint item = local; item < listed; item += gl_WorkGroupSize.x) {
+        replace_quad(replace_list[base + item]);
     }
 }

@@ -18,7 +18,7 @@ use crate::reference::Model;
 use crate::stages::{Dispatch, Push, Stage, FLAG_NO_MASK, FLAG_PENDING, FLAG_UPDATE_ONLY};
 use crate::vk::command::{self, Hazard};
 use crate::vk::memory::Buffer;
-use crate::vk::pipeline::{cpu_loop_groups, learn_groups, tile_rows, BINDINGS, TEXEL_BINDINGS};
+use crate::vk::pipeline::{learn_groups, tile_rows, BINDINGS, TEXEL_BINDINGS};
 
 /// The device buffers of a stream (the bindings of glsl/common.glsl).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -402,6 +402,8 @@ fn buf_bytes(buf: Buf, npix: u64, k: u64) -> u64 {
         Buf::Bits | Buf::Mask => 4 * npix.div_ceil(32),
         Buf::Aux => npix,
         Buf::Replace | Buf::Slots => 4 * npix.div_ceil(4),
+        // One list; a CPU device has one per learn4 workgroup
+        // (`Stream::replace_lists`).
         Buf::ReplaceCount => 4,
     }
 }
@@ -531,14 +533,13 @@ impl Stream {
                 } else {
                     MemoryLocation::GpuOnly
                 };
-                let buf = Buffer::new(
-                    d,
-                    &mut alloc,
-                    name,
-                    buf_bytes(b, npix, k),
-                    storage,
-                    location,
-                )?;
+                // One replacement count per list (glsl/common.glsl
+                // `replace_counts`): per learn4 workgroup on a CPU device.
+                let bytes = match b {
+                    Buf::ReplaceCount => 4 * u64::from(self.replace_lists()),
+                    _ => buf_bytes(b, npix, k),
+                };
+                let buf = Buffer::new(d, &mut alloc, name, bytes, storage, location)?;
                 self.bufs.push(buf);
             }
             for i in 0..FRAMES_IN_FLIGHT {
@@ -1386,12 +1387,16 @@ impl Stream {
                     // listed, walked by a fixed grid (glsl/replace4.comp).
                     let set = sets[learn_set];
                     match self.learn_grid() {
+                        // A CPU device: learn4's workgroups learn their own
+                        // lists (glsl/learn4.comp), no second dispatch.
                         Some(groups) => run.run_groups(ctx.pipelines.learn4, set, &push, groups),
-                        None => run.run(ctx.pipelines.learn4, set, &push, 4),
+                        None => {
+                            run.run(ctx.pipelines.learn4, set, &push, 4);
+                            barrier(command::COMPUTE_TO_COMPUTE);
+                            let groups = self.replace_groups();
+                            run.run_groups(ctx.pipelines.replace4, set, &push, [groups, 1, 1]);
+                        }
                     }
-                    barrier(command::COMPUTE_TO_COMPUTE);
-                    let groups = self.replace_groups();
-                    run.run_groups(ctx.pipelines.replace4, set, &push, [groups, 1, 1]);
                     if plan.learn_now {
                         barrier(command::COMPUTE_TO_COMPUTE);
                         self.run_deferred(&run, plan.mode, FLAG_UPDATE_ONLY, set_slot);
@@ -1416,25 +1421,12 @@ impl Stream {
         }
     }
 
-    /// Workgroups of replace4.comp's fixed grid. A CPU device: one per
-    /// thread, since llvmpipe gives each thread an equal run of workgroups
-    /// and the list is usually short (0.1–4 % of highway's quads once the
-    /// model has formed); more where a list of every quad would exceed
-    /// `CPU_LOOP_PASSES` in a SIMD group, in a multiple of the threads
-    /// ([`cpu_loop_groups`]).
-    /// A GPU: enough for every quad of a first frame, capped.
+    /// Workgroups of replace4.comp's fixed grid on a GPU: enough for every
+    /// quad of a first frame, capped. (A CPU device has no replace4
+    /// dispatch: learn4's workgroups learn their own lists.)
     fn replace_groups(&self) -> u32 {
-        let ctx = &self.ctx;
         let quads = (self.npix() / 4) as u32;
-        let wg = ctx.pipelines.workgroup;
-        if ctx.cpu_threads > 0 {
-            // Passes per list entry: the walk's, the mask load's (0 or 1 and
-            // one with every lane off) and the slot loop's (k and one more).
-            // A SIMD group takes one entry a lane per pass of the walk, so
-            // each invocation is a walker.
-            return cpu_loop_groups(quads, wg, self.params.k + 4, ctx.cpu_threads);
-        }
-        quads.div_ceil(wg).clamp(1, 1024)
+        quads.div_ceil(self.ctx.pipelines.workgroup).clamp(1, 1024)
     }
 
     /// learn4's grid where it walks the frame in runs (a CPU device,
@@ -1445,12 +1437,15 @@ impl Stream {
         (p.learn_run > 0).then(|| {
             let quads = (self.npix() / 4) as u32;
             let t = self.ctx.cpu_threads.max(1);
-            [
-                learn_groups(quads, p.learn_run, p.lanes, p.workgroup, t),
-                1,
-                1,
-            ]
+            let groups = learn_groups(quads, p.learn_run, p.lanes, p.workgroup, t, self.params.k);
+            [groups, 1, 1]
         })
+    }
+
+    /// Replacement lists, each with its count: one per learn4 workgroup
+    /// where it walks the frame (a CPU device), else one.
+    fn replace_lists(&self) -> u32 {
+        self.learn_grid().map_or(1, |g| g[0])
     }
 
     /// Whether learning defers its weight update to the next frame's

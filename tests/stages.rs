@@ -465,11 +465,12 @@ fn learn_replaces_every_quad_of_a_full_model() {
     s.write_buffer(Buf::Mask, &to_bytes_u32(&known)).unwrap();
     s.fill_buffer(s.output_buffer(), POISON).unwrap();
     s.run_stages(&[Stage::Learn]).unwrap();
-    let count = u32::from_le_bytes(
-        s.read_buffer(Buf::ReplaceCount).unwrap()[..4]
-            .try_into()
-            .unwrap(),
-    );
+    // One count per list: per learn4 workgroup on a CPU device.
+    let counts = s.read_buffer(Buf::ReplaceCount).unwrap();
+    let count: u32 = counts
+        .chunks_exact(4)
+        .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+        .sum();
     assert_eq!(count as usize, n / 4, "every quad listed");
     let got = s.model().unwrap();
     let out = f32s(&s.read_buffer(s.output_buffer()).unwrap())[..n].to_vec();

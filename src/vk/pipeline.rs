@@ -27,7 +27,7 @@ pub const TILE_W: u32 = 16;
 /// llvmpipe ends every loop of a shader after 65,535 passes in all
 /// (gallivm's `LP_MAX_TGSI_LOOP_ITERATIONS`, one count shared by all
 /// loops), silently, so a loop whose length comes from data must stay
-/// well under that (`Stream::replace_groups`, [`MAX_TILE_ROWS`]).
+/// well under that ([`learn_groups`], [`MAX_TILE_ROWS`]).
 pub const CPU_LOOP_PASSES: u32 = 32_768;
 /// The tallest tile: its row loop makes a pass per 4 rows, so at most half
 /// of [`CPU_LOOP_PASSES`].
@@ -45,29 +45,32 @@ fn learn_passes_per_run(run: u32, lanes: u32) -> u32 {
     run.div_ceil(lanes.max(1)) * 4 + 2
 }
 
-/// Workgroups of a CPU device's walk over `items` items shared among
-/// `walkers` walkers a workgroup (SIMD groups, or invocations that each
-/// take one item per pass of a SIMD group), an item costing a walker
-/// `passes` loop passes: as few as keep every walker within
-/// [`CPU_LOOP_PASSES`], in a multiple of `threads` (llvmpipe deals a
-/// dispatch's workgroups out evenly). `Stream::replace_groups`,
-/// [`learn_groups`].
-pub fn cpu_loop_groups(items: u32, walkers: u32, passes: u32, threads: u32) -> u32 {
-    let per_walker = (CPU_LOOP_PASSES / passes.max(1)).max(1);
+/// Workgroups of learn4's walk over `quads` quads in runs of `run` on a
+/// CPU device (glsl/learn4.comp), its walkers the workgroup's SIMD groups.
+/// Each workgroup walks a contiguous share of the runs and then learns the
+/// quads it listed, as many as its whole share in the worst case (a first
+/// frame), one an invocation at a time, at `k` + 4 passes each (the walk's,
+/// the mask load's loop and its pass with every lane off, the slot loop's
+/// k and one more). The fewest workgroups, in a multiple of `threads`
+/// (llvmpipe deals a dispatch's workgroups out evenly), that keep every
+/// SIMD group's passes of both within [`CPU_LOOP_PASSES`].
+pub fn learn_groups(quads: u32, run: u32, lanes: u32, workgroup: u32, threads: u32, k: u32) -> u32 {
+    let run = run.max(1);
+    let runs = quads.div_ceil(run).max(1);
+    let simd_groups = u64::from((workgroup / lanes.max(1)).max(1));
     let t = threads.max(1);
-    items
-        .div_ceil(walkers.max(1).saturating_mul(per_walker))
-        .max(1)
-        .div_ceil(t)
-        .saturating_mul(t)
-}
-
-/// Workgroups of learn4's walk over `quads` quads in runs of `run`
-/// (glsl/learn4.comp), its walkers the workgroup's SIMD groups.
-pub fn learn_groups(quads: u32, run: u32, lanes: u32, workgroup: u32, threads: u32) -> u32 {
-    let runs = quads.div_ceil(run.max(1));
-    let simd_groups = (workgroup / lanes.max(1)).max(1);
-    cpu_loop_groups(runs, simd_groups, learn_passes_per_run(run, lanes), threads)
+    let passes = |groups: u32| {
+        let share = u64::from(runs.div_ceil(groups));
+        let walk = share.div_ceil(simd_groups) * u64::from(learn_passes_per_run(run, lanes));
+        let list = (share * u64::from(run)).div_ceil(u64::from(workgroup.max(1)));
+        walk + list * u64::from(k + 4)
+    };
+    // The passes fall as the workgroups grow, to one run a share.
+    let mut groups = t;
+    while passes(groups) > u64::from(CPU_LOOP_PASSES) && runs.div_ceil(groups) > 1 {
+        groups = groups.saturating_add(t);
+    }
+    groups
 }
 
 /// The tile height of glsl/anneal_tiles.comp for a `width` × `height`
@@ -441,17 +444,26 @@ mod tests {
     #[test]
     fn learn_groups_keep_each_simd_group_under_the_loop_limit() {
         let (run, lanes, wg) = (LEARN_RUN, 8, 64);
-        for quads in [1u32, 99, 256, 257, 19_200, 518_400, 2_073_600, 67_108_864] {
-            for threads in [1, 2, 3, 16] {
-                let groups = learn_groups(quads, run, lanes, wg, threads);
-                assert_eq!(groups % threads, 0, "{quads} quads, {threads} threads");
-                let simd = groups * (wg / lanes);
-                let runs = quads.div_ceil(run);
-                let passes = runs.div_ceil(simd) * learn_passes_per_run(run, lanes);
-                assert!(passes <= CPU_LOOP_PASSES, "{quads} quads: {passes} passes");
+        for k in [1u32, 10, 16, crate::params::MAX_K] {
+            for quads in [1u32, 99, 256, 257, 19_200, 518_400, 2_073_600, 67_108_864] {
+                for threads in [1, 2, 3, 16] {
+                    let groups = learn_groups(quads, run, lanes, wg, threads, k);
+                    assert_eq!(groups % threads, 0, "{quads} quads, {threads} threads");
+                    let runs = quads.div_ceil(run);
+                    let share = runs.div_ceil(groups);
+                    // A workgroup's SIMD group: its runs of the share, then its
+                    // entries of a list of the whole share.
+                    let walk = share.div_ceil(wg / lanes) * learn_passes_per_run(run, lanes);
+                    let list = (share * run).div_ceil(wg) * (k + 4);
+                    assert!(
+                        walk + list <= CPU_LOOP_PASSES,
+                        "{quads} quads, k = {k}: {walk} + {list} passes"
+                    );
+                }
             }
         }
-        // One workgroup a thread at 1920x1080 on two threads.
-        assert_eq!(learn_groups(518_400, run, lanes, wg, 2), 2);
+        // On two threads at k = 10: 6 workgroups at 1920x1080, 2 at 320x240.
+        assert_eq!(learn_groups(518_400, run, lanes, wg, 2, 10), 6);
+        assert_eq!(learn_groups(19_200, run, lanes, wg, 2, 10), 2);
     }
 }

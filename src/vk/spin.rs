@@ -1,7 +1,7 @@
 //! A CPU device's CPUs kept awake while it has work in flight.
 //!
 //! lavapipe's compute workers and queue thread sleep between dispatches,
-//! and a frame is a chain of short dispatches (9 at 320x240, 100–300 µs
+//! and a frame is a chain of short dispatches (8 at 320x240, 100–300 µs
 //! each). On a VM whose idle vCPUs halt at once (guest halt polling off, as
 //! on the machines this was measured on), each wake-up of a halted vCPU
 //! waits for the hypervisor to run it again. With spinners on, while frames
