@@ -5,7 +5,7 @@
 //
 // With FLAG_PENDING it first applies the previous frame's weight update
 // (eq. 9, src/reference/learn.rs), deferred to here so that the model is
-// read once for both: learn4.comp and replace4.comp leave it to this pass
+// read once for both: learn4.comp and replace.glsl leave it to this pass
 // for every pixel not marked AUX_SKIP, and src is that frame's final p(b).
 //
 // Variants: INT64 (build.rs): the weight and p(b|v) stores as 64-bit pairs.

@@ -1,13 +1,14 @@
 #version 460
 // Stage 4, four pixels per invocation (pixel count a multiple of 4): with
-// replace4.comp and the deferred update in classify4.comp, the same
+// replace.glsl and the deferred update in classify4.comp, the same
 // function as learn.comp, per pixel. Twin: src/reference/learn.rs.
 //
 // This pass writes the output, marks in aux the pixels the deferred weight
 // update skips (AUX_SKIP: known pixels) and appends the quads with a pixel
 // that replaces a prototype (not active, allowed to replace: a few percent
-// of the quads once the model has formed) to a list; replace4.comp learns
-// those quads whole. Every other pixel's weights are updated by the next
+// of the quads once the model has formed) to a list; those quads are
+// learned whole (replace.glsl), on a GPU by replace4.comp, on a CPU device
+// by this pass itself (below). Every other pixel's weights are updated by the next
 // frame's classify4.comp, which reads the model anyway (or by a flush,
 // src/stream.rs `Stream::apply_deferred`). On lavapipe both sides of an if run,
 // so the victim search and the replacement stores cost every quad when

@@ -20,9 +20,9 @@ pub enum Stage {
     /// GPUs `glsl/anneal.comp` with subgroup shuffles, or
     /// `glsl/anneal_portable.comp`; both include `glsl/anneal.glsl`).
     Anneal,
-    /// Conditional or traditional learning (`glsl/learn4.comp` and
-    /// `glsl/replace4.comp` where the pixel count is a multiple of 4, else
-    /// `glsl/learn.comp`).
+    /// Conditional or traditional learning (`glsl/learn4.comp`, with
+    /// `glsl/replace4.comp` on a GPU, where the pixel count is a multiple
+    /// of 4, else `glsl/learn.comp`).
     Learn,
 }
 

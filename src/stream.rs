@@ -43,14 +43,16 @@ pub enum Buf {
     /// Known-pixel mask (the robot), 1 bit/px.
     Mask = 8,
     /// The quads learning listed for prototype replacement, one `u32`
-    /// each (glsl/learn4.comp, replace4.comp), 1 B/px.
+    /// each (glsl/learn4.comp; learned by replace4.comp on a GPU, by
+    /// learn4's own workgroups on a CPU device), 1 B/px.
     Replace = 9,
-    /// The length of `Replace`, one `u32` (zeroed by a fill at the start
-    /// of every frame that learns).
+    /// The lengths of `Replace`'s lists, one `u32` each: one list on a GPU,
+    /// one per learn4 workgroup on a CPU device (`Stream::replace_lists`;
+    /// zeroed by a fill at the start of every frame that learns).
     ReplaceCount = 10,
     /// Slots in use per pixel, 1 B/px: 1 + the highest occupied slot, 0
     /// for none (every slot from it on is empty; the quad shaders' loops
-    /// stop there). Kept by glsl/replace4.comp, derived by
+    /// stop there). Kept by glsl/replace.glsl, derived by
     /// [`Stream::set_model`]; streams whose pixel count is not a multiple
     /// of 4 neither read nor keep it.
     Slots = 11,
@@ -1384,7 +1386,7 @@ impl Stream {
             if plan.learn {
                 if quads {
                     // Output and skip marks, then the replacements learn4
-                    // listed, walked by a fixed grid (glsl/replace4.comp).
+                    // listed (on a GPU a fixed grid walks them: replace4).
                     let set = sets[learn_set];
                     match self.learn_grid() {
                         // A CPU device: learn4's workgroups learn their own

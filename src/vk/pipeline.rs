@@ -196,8 +196,9 @@ pub struct Pipelines {
     /// multiple of 4.
     pub classify4: vk::Pipeline,
     pub learn4: vk::Pipeline,
-    /// Prototype replacement for the quads learn4 lists
-    /// (glsl/replace4.comp), a fixed grid walking the list.
+    /// Prototype replacement for the quads learn4 lists on a GPU
+    /// (glsl/replace4.comp), a fixed grid walking the list; a CPU device's
+    /// learn4 does it itself.
     pub replace4: vk::Pipeline,
     /// Edges one invocation per 32-pixel word of edge bits
     /// (glsl/edges4.comp), for widths that are a multiple of 4.
