@@ -141,7 +141,7 @@ pub(crate) struct Context {
     /// available parallelism (llvmpipe starts one thread per CPU); 0 for a
     /// GPU. The dispatches' shapes and the tiles kernel's tile height
     /// depend on it (`vk::command::dispatch_size`, `vk::pipeline::tile_rows`,
-    /// `Stream::replace_groups`), never a result.
+    /// `vk::pipeline::learn_groups`), never a result.
     pub cpu_threads: u32,
     /// A CPU device's worker threads pinned one to a CPU at its creation
     /// (src/vk/workers.rs); 0 for a GPU, a caller's device, or with

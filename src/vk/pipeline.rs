@@ -197,8 +197,8 @@ pub struct Pipelines {
     pub classify4: vk::Pipeline,
     pub learn4: vk::Pipeline,
     /// Prototype replacement for the quads learn4 lists on a GPU
-    /// (glsl/replace4.comp), a fixed grid walking the list; a CPU device's
-    /// learn4 does it itself.
+    /// (glsl/replace4.comp), a fixed grid walking the list; null on a CPU
+    /// device, whose learn4 does it itself.
     pub replace4: vk::Pipeline,
     /// Edges one invocation per 32-pixel word of edge bits
     /// (glsl/edges4.comp), for widths that are a multiple of 4.
@@ -326,7 +326,11 @@ impl Pipelines {
         self.classify4 = self.pipeline(device, code, &wg)?;
         let code = pick(shaders::LEARN4, shaders::LEARN4_INT64);
         self.learn4 = self.pipeline(device, code, &[self.workgroup, self.learn_run, self.lanes])?;
-        self.replace4 = self.pipeline(device, shaders::REPLACE4, &wg)?;
+        // A CPU device's learn4 learns its own lists (learn_run > 0): no
+        // replace4 to compile there.
+        if self.learn_run == 0 {
+            self.replace4 = self.pipeline(device, shaders::REPLACE4, &wg)?;
+        }
         self.edges4 = self.pipeline(device, shaders::EDGES4, &wg)?;
         Ok(())
     }
