@@ -625,20 +625,15 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
         None
     };
     if opts.json {
-        let all: Vec<serde_json::Value> = results
-            .iter()
-            .map(|r| {
-                let setup = Setup {
-                    device: &device,
-                    input: &input,
-                    kernel: engine.anneal_kernel(),
-                    pinned_workers: engine.pinned_workers(),
-                    spinners: engine.spinners(),
-                    guest_halt_poll_ns: halt_poll,
-                };
-                r.json(&setup, &params)
-            })
-            .collect();
+        let setup = Setup {
+            device: &device,
+            input: &input,
+            kernel: engine.anneal_kernel(),
+            pinned_workers: engine.pinned_workers(),
+            spinners: engine.spinners(),
+            guest_halt_poll_ns: halt_poll,
+        };
+        let all: Vec<serde_json::Value> = results.iter().map(|r| r.json(&setup, &params)).collect();
         println!("{}", serde_json::Value::Array(all));
     } else {
         println!(
