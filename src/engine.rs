@@ -72,6 +72,12 @@ pub struct EngineConfig {
     /// staging buffers, as on a GPU, instead of writing and reading the
     /// device's buffers directly (same results; tests the GPU's path).
     pub copy_frames: bool,
+    /// On a CPU device, still learn as on a GPU: `learn4` one invocation
+    /// per quad, then `replace4`'s grid over the frame's one replacement
+    /// list, instead of `learn4`'s workgroups walking the frame in runs and
+    /// learning their own lists (same results; tests the GPU's path, whose
+    /// `replace4` would otherwise never run on lavapipe).
+    pub gpu_learning: bool,
     /// On a CPU device (lavapipe), leave its worker threads where the OS
     /// schedules them instead of pinning one to each CPU
     /// ([`Engine::pinned_workers`]). Also set by `RISKSEG_PIN_WORKERS=0`.
@@ -379,7 +385,7 @@ impl Engine {
             kernel,
             use_subgroup,
             int64,
-            host_memory,
+            host_memory && !config.gpu_learning,
         ) {
             Ok(p) => p,
             Err(e) => {

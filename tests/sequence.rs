@@ -9,7 +9,7 @@ mod common;
 
 use common::{seed, Rng};
 use riskseg::reference::{self, Reference};
-use riskseg::{Learning, Params};
+use riskseg::{Engine, EngineConfig, Learning, Params};
 
 /// A textured static background (fixed per pixel) with sensor noise, and
 /// optionally a solid square of `color` at (x, y).
@@ -63,13 +63,27 @@ fn gpu_follows_reference_frame_by_frame_quads() {
     follows_reference(36, 29);
 }
 
+/// The quad shaders with a GPU's learning (learn4 per quad, then replace4)
+/// on whatever device runs the tests (`EngineConfig::gpu_learning`).
+#[test]
+fn gpu_follows_reference_frame_by_frame_gpu_learning() {
+    let engine = common::engine_config(EngineConfig {
+        gpu_learning: true,
+        ..EngineConfig::validated()
+    });
+    follows_reference_on(engine, 36, 29);
+}
+
 fn follows_reference(w: usize, h: usize) {
+    follows_reference_on(common::engine(), w, h);
+}
+
+fn follows_reference_on(engine: Engine, w: usize, h: usize) {
     let mut rng = Rng::new(seed("gpu_follows_reference_frame_by_frame"));
     let params = Params {
         bootstrap_frames: 10,
         ..Params::default()
     };
-    let engine = common::engine();
     let mut stream = engine.create_stream(w as u32, h as u32, &params).unwrap();
     let mut free = Reference::new(w, h, params.clone());
     let scene = Scene::new(&mut rng, w, h);

@@ -333,8 +333,9 @@ fn anneal_matches_reference_rows_portable_kernel() {
 fn learn_matches_reference() {
     let mut rng = Rng::new(seed("learn_matches_reference"));
     // With and without the INT64 variants (64-bit stores), where the
-    // device has them.
-    for engine in common::int64_engines() {
+    // device has them, and learning as on a GPU (replace4 after learn4).
+    let [with, without] = common::int64_engines();
+    for engine in [with, without, gpu_learning_engine()] {
         for (w, h) in SIZES {
             for frame_index in [0u64, 50] {
                 let params = Params {
@@ -427,17 +428,45 @@ fn validation_canary_records_errors() {
     );
 }
 
+/// An engine that learns as on a GPU even on a CPU device
+/// (`EngineConfig::gpu_learning`): learn4 one invocation per quad, then
+/// replace4's grid over one replacement list.
+fn gpu_learning_engine() -> riskseg::Engine {
+    common::engine_config(EngineConfig {
+        gpu_learning: true,
+        ..EngineConfig::validated()
+    })
+}
+
 /// Learning where every quad is listed for replacement and every pixel
-/// uses all k = 16 slots, at 1920×1080: replace4's walk of the list is the
-/// longest loop any shader runs (on a CPU device, over 4,000 list entries
-/// per SIMD group with a 17-pass slot loop each), and llvmpipe ends a
-/// shader's loops after 65,535 passes in all (its loop limiter), so the
-/// grid must keep every SIMD group's share under that. The output is
+/// uses all k = 16 slots, at 1920×1080: the walk of the replacement lists
+/// is the longest loop any shader runs (on a CPU device, over 4,000 list
+/// entries per SIMD group with a 17-pass slot loop each), and llvmpipe
+/// ends a shader's loops after 65,535 passes in all (its loop limiter), so
+/// the grid must keep every SIMD group's share under that. The output is
 /// checked too.
 #[test]
 fn learn_replaces_every_quad_of_a_full_model() {
-    let mut rng = Rng::new(seed("learn_replaces_every_quad_of_a_full_model"));
-    let engine = common::engine();
+    check_full_replacement(false);
+}
+
+/// The same through the GPU's learning (replace4's fixed grid walking one
+/// list), which on a CPU device runs only with `gpu_learning`.
+#[test]
+fn learn_replaces_every_quad_of_a_full_model_gpu_learning() {
+    check_full_replacement(true);
+}
+
+fn check_full_replacement(gpu_learning: bool) {
+    let (engine, name) = if gpu_learning {
+        (gpu_learning_engine(), "full_replacement_gpu_learning")
+    } else {
+        (
+            common::engine(),
+            "learn_replaces_every_quad_of_a_full_model",
+        )
+    };
+    let mut rng = Rng::new(seed(name));
     let (w, h) = (1920u32, 1080u32);
     let n = (w * h) as usize;
     let params = Params {
@@ -465,8 +494,12 @@ fn learn_replaces_every_quad_of_a_full_model() {
     s.write_buffer(Buf::Mask, &to_bytes_u32(&known)).unwrap();
     s.fill_buffer(s.output_buffer(), POISON).unwrap();
     s.run_stages(&[Stage::Learn]).unwrap();
-    // One count per list: per learn4 workgroup on a CPU device.
+    // One count per list: per learn4 workgroup on a CPU device, one on a
+    // GPU and with gpu_learning.
     let counts = s.read_buffer(Buf::ReplaceCount).unwrap();
+    let lists = counts.len() / 4;
+    let cpu = engine.device_info().device_type == "CPU";
+    assert_eq!(lists == 1, !cpu || gpu_learning, "{lists} lists");
     let count: u32 = counts
         .chunks_exact(4)
         .map(|c| u32::from_le_bytes(c.try_into().unwrap()))

@@ -303,6 +303,7 @@ impl riskseg_engine_config {
             anneal: Default::default(),
             disable_int64: false,
             copy_frames: false,
+            gpu_learning: false,
             disable_worker_pinning: false,
             spin: false,
         })

@@ -97,6 +97,7 @@ impl EngineOptions {
             anneal: self.anneal,
             disable_int64: self.no_int64,
             copy_frames: self.copy_frames,
+            gpu_learning: false,
             disable_worker_pinning: self.no_pin_workers,
             spin: self.spin,
         }

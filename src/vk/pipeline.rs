@@ -224,7 +224,9 @@ impl Pipelines {
     /// `subgroup` is the device's subgroup size, the tiles kernel's
     /// workgroup: a small image has few tiles (80 at 320×240), which
     /// workgroups of 64 would deal out to a CPU driver's threads unevenly.
-    /// `cpu`: the device is a CPU (learn4 walks the frame in runs).
+    /// `walk`: learn4 walks the frame in runs and learns its own
+    /// replacement lists (a CPU device's way; a GPU's is one invocation
+    /// per quad, then replace4).
     pub fn new(
         device: &ash::Device,
         workgroup: u32,
@@ -232,7 +234,7 @@ impl Pipelines {
         anneal_kernel: AnnealKernel,
         use_subgroup: bool,
         int64: bool,
-        cpu: bool,
+        walk: bool,
     ) -> Result<Self> {
         let mut p = Pipelines {
             set_layout: vk::DescriptorSetLayout::null(),
@@ -253,7 +255,7 @@ impl Pipelines {
                 AnnealKernel::Rows { width, .. } => width,
             },
             anneal_kernel,
-            learn_run: if cpu { LEARN_RUN } else { 0 },
+            learn_run: if walk { LEARN_RUN } else { 0 },
             lanes: subgroup.clamp(1, workgroup.max(1)),
         };
         // On error, destroy what was made (null handles are ignored).
