@@ -10,7 +10,9 @@
 #   2. checks every stage against the CPU reference on the GPU, with the
 #      validation layer (tests/stages.rs, tests/coherence.rs), both
 #      annealing kernels included, and the frame path's staging copies and
-#      frames in flight under synchronization validation (tests/io.rs);
+#      frames in flight under synchronization validation (tests/io.rs),
+#      and the whole pipeline frame by frame against one reference step
+#      from the GPU's own model (tests/sequence.rs);
 #   3. times every size end to end and per stage (`riskseg bench --json`)
 #      with the rows kernel (the GPU default), and 1920x1080 with the tiles
 #      kernel for comparison.
@@ -106,12 +108,12 @@ status=0
 if [ "${SKIP_TESTS:-0}" != 1 ]; then
     # The default device is the GPU when one is present (discrete first).
     if [ "$bundle" = 1 ]; then
-        for t in stages coherence; do
+        for t in stages coherence sequence; do
             timeout 140 "$B/bin/$t" || status=1
         done >"$OUT/tests.log" 2>&1
         timeout 20 "$B/bin/io" >>"$OUT/tests.log" 2>&1 || status=1
     else
-        timeout 300 cargo test --release --test stages --test coherence --test io >"$OUT/tests.log" 2>&1 || status=1
+        timeout 300 cargo test --release --test stages --test coherence --test io --test sequence >"$OUT/tests.log" 2>&1 || status=1
     fi
     grep -E "^test |test result" "$OUT/tests.log"
 fi

@@ -4,9 +4,10 @@
 # machines: a CUDA image, nothing outside reachable), into .gpu/ (ignored
 # by git; the device call carries it):
 #   .gpu/bin/riskseg                    the release binary
-#   .gpu/bin/{stages,coherence,io}     the test binaries of tests/stages.rs,
-#                                       tests/coherence.rs and tests/io.rs
-#                                       (release)
+#   .gpu/bin/{stages,coherence,io,sequence}
+#                                       the test binaries of tests/stages.rs,
+#                                       tests/coherence.rs, tests/io.rs and
+#                                       tests/sequence.rs (release)
 #   .gpu/deb/*.deb                      Debian 12's Vulkan loader, the GL
 #                                       dispatch libraries NVIDIA's Vulkan
 #                                       driver links to (the device tool's
@@ -27,7 +28,7 @@ mkdir -p "$B/bin" "$B/deb"
 cargo build --release --quiet
 cp target/release/riskseg "$B/bin/"
 # The test executables, named by cargo's JSON messages.
-cargo test --release --no-run --test stages --test coherence --test io --message-format=json 2>/dev/null |
+cargo test --release --no-run --test stages --test coherence --test io --test sequence --message-format=json 2>/dev/null |
     python3 -c '
 import json, shutil, sys
 for line in sys.stdin:
@@ -35,7 +36,7 @@ for line in sys.stdin:
     if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["kind"] == ["test"]:
         shutil.copy(m["executable"], sys.argv[1] + "/" + m["target"]["name"])
 ' "$B/bin"
-for t in stages coherence io; do
+for t in stages coherence io sequence; do
     [ -x "$B/bin/$t" ] || { echo "gpu_bundle: no test binary for $t" >&2; exit 1; }
 done
 
