@@ -6,6 +6,9 @@
 
 use riskseg::{Engine, EngineConfig};
 
+/// The subgroup size a child test run must see (set by the parent).
+pub const LANES_VAR: &str = "RISKSEG_TEST_SUBGROUP_SIZE";
+
 /// An engine on the default device with validation on. A missing device is
 /// a failure, never a skip.
 pub fn engine() -> Engine {
@@ -30,6 +33,12 @@ pub fn engine_config(config: EngineConfig) -> Engine {
     match Engine::new(&config) {
         Ok(e) => {
             assert!(e.validation(), "validation layer not active");
+            // A parent test that reran this binary at another llvmpipe
+            // width (tests/stages.rs) names the subgroup size it expects.
+            if let Ok(lanes) = std::env::var(LANES_VAR) {
+                let got = e.device_info().subgroup_size.to_string();
+                assert_eq!(got, lanes, "subgroup size in the child run");
+            }
             e
         }
         Err(e) => panic!("no Vulkan device for tests (install mesa-vulkan-drivers): {e}"),
