@@ -419,41 +419,16 @@ fn learn_matches_reference() {
 /// size (the tiles kernel's workgroup, the rows kernel's shuffles,
 /// learn4's walk and its grid under llvmpipe's loop limit), rerun in child
 /// processes of this test binary where llvmpipe is 4 and 16 lanes wide
-/// (`LP_NATIVE_VECTOR_WIDTH` 128 and 512) instead of 8. Otherwise CI would
-/// see one subgroup size, while GPUs have 32 or 64. The variable only sets
-/// llvmpipe's width, so on another default device the test says so and
-/// passes: there the tests above run at that device's own size.
+/// instead of 8 ([`common::rerun_at_llvmpipe_widths`]). Otherwise CI would
+/// see one subgroup size, while GPUs have 32 or 64.
 #[test]
 fn subgroup_size_dependent_stages_at_4_and_16_lanes() {
-    const TESTS: [&str; 4] = [
+    common::rerun_at_llvmpipe_widths(&[
         "anneal_matches_reference_tiles_kernel",
         "anneal_matches_reference_rows_subgroup_kernel",
         "learn_matches_reference",
         "learn_replaces_every_quad_of_a_full_model",
-    ];
-    let name = common::engine().device_info().name.clone();
-    if !name.starts_with("llvmpipe") {
-        eprintln!("default device {name} is not llvmpipe: its width cannot be set");
-        return;
-    }
-    let exe = std::env::current_exe().unwrap();
-    for (bits, lanes) in [(128, 4), (512, 16)] {
-        let out = std::process::Command::new(&exe)
-            .args(TESTS)
-            .args(["--exact", "--test-threads", "2"])
-            .env("LP_NATIVE_VECTOR_WIDTH", bits.to_string())
-            .env(common::LANES_VAR, lanes.to_string())
-            .output()
-            .unwrap();
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(out.status.success(), "{lanes} lanes:\n{stdout}\n{stderr}");
-        let ran = format!("test result: ok. {} passed", TESTS.len());
-        assert!(
-            stdout.contains(&ran),
-            "{lanes} lanes: not all ran:\n{stdout}"
-        );
-    }
+    ]);
 }
 
 #[test]

@@ -68,6 +68,38 @@ pub fn assert_int64(engine: &Engine, wanted: bool) {
     }
 }
 
+/// Reruns `tests` (exact names) of the calling test binary in child
+/// processes where llvmpipe is 4 and 16 lanes wide (`LP_NATIVE_VECTOR_WIDTH`
+/// 128 and 512; 8 by default on a 256-bit CPU): each child engine asserts
+/// that width ([`LANES_VAR`]), and every test must pass. The variable sets
+/// only llvmpipe's width, so on another default device this says so and
+/// returns: there the tests run at that device's own subgroup size.
+pub fn rerun_at_llvmpipe_widths(tests: &[&str]) {
+    let name = engine().device_info().name.clone();
+    if !name.starts_with("llvmpipe") {
+        eprintln!("default device {name} is not llvmpipe: its width cannot be set");
+        return;
+    }
+    let exe = std::env::current_exe().unwrap();
+    for (bits, lanes) in [(128, 4), (512, 16)] {
+        let out = std::process::Command::new(&exe)
+            .args(tests)
+            .args(["--exact", "--test-threads", "2"])
+            .env("LP_NATIVE_VECTOR_WIDTH", bits.to_string())
+            .env(LANES_VAR, lanes.to_string())
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{lanes} lanes:\n{stdout}\n{stderr}");
+        let ran = format!("test result: ok. {} passed", tests.len());
+        assert!(
+            stdout.contains(&ran),
+            "{lanes} lanes: not all ran:\n{stdout}"
+        );
+    }
+}
+
 /// Fails the test if the validation layer reported any error.
 pub fn assert_no_validation_errors(engine: &Engine) {
     let errors = engine.take_validation_errors();
