@@ -34,7 +34,8 @@ pub fn engine_config(config: EngineConfig) -> Engine {
         Ok(e) => {
             assert!(e.validation(), "validation layer not active");
             // A parent test that reran this binary at another llvmpipe
-            // width (tests/stages.rs) names the subgroup size it expects.
+            // width (`rerun_at_llvmpipe_widths`) names the subgroup size
+            // it expects.
             if let Ok(lanes) = std::env::var(LANES_VAR) {
                 let got = e.device_info().subgroup_size.to_string();
                 assert_eq!(got, lanes, "subgroup size in the child run");
