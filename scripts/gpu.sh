@@ -14,8 +14,10 @@
 #      and the whole pipeline frame by frame against one reference step
 #      from the GPU's own model (tests/sequence.rs);
 #   3. times every size end to end and per stage (`riskseg bench --json`)
-#      with the rows kernel (the GPU default), and 1920x1080 with the tiles
-#      kernel for comparison.
+#      with the rows kernel (the GPU default), with the device's own copy
+#      bandwidth (`--device-bandwidth`) and each stage's time over its
+#      floor at that bandwidth (scripts/perf_table.py's byte counts), and
+#      1920x1080 with the tiles kernel for comparison.
 # Writes $OUT (default target/gpu) / {machine.txt, devices.json, tests.log,
 # bench_rows.json, bench_tiles.json} and prints the rows kernel's table.
 # Fails if the device picked is not a GPU, unless ALLOW_CPU=1 (a dry run on
@@ -122,9 +124,11 @@ args=()
 for s in $SIZES; do
     args+=(--size "${s%%:*}" --frames "${s##*:}")
 done
-timeout 180 "$RISKSEG_BIN" bench --anneal rows "${args[@]}" --json >"$OUT/bench_rows.json" || status=1
+timeout 180 "$RISKSEG_BIN" bench --anneal rows "${args[@]}" --json --device-bandwidth >"$OUT/bench_rows.json" || status=1
 python3 - "$OUT/bench_rows.json" <<'EOF' || status=1
 import json, sys
+sys.path.insert(0, "scripts")
+from perf_table import stage_bytes  # the floors of docs/performance.md
 rows = json.load(open(sys.argv[1]))
 stages = ["upload", "edges", "classify", "anneal", "learn", "readback", "total"]
 print("size       fps      " + " ".join(f"{s:>9}" for s in stages) + "   B/px")
@@ -132,6 +136,17 @@ for r in rows:
     g = r["gpu_ms"]
     print(f"{r['size']:<10} {r['fps']:8.1f} " + " ".join(f"{g.get(s, 0):9.4f}" for s in stages)
           + f" {r['bytes_per_pixel']:6.2f}")
+# Measured over floor at the device's own copy bandwidth (GB/s moved).
+bw = rows[0].get("device_copy_gbps") if rows else None
+if bw:
+    print(f"measured / floor at the device copy bandwidth, {bw:.0f} GB/s moved:")
+    print("size       " + " ".join(f"{s:>9}" for s in stages[:-1]) + "      all")
+    for r in rows:
+        g, npix = r["gpu_ms"], r["width"] * r["height"]
+        b = stage_bytes(r["k"], r["k_max"], r["anneal_steps_per_dispatch"])
+        floor = {s: b[s] * npix / (bw * 1e9) * 1e3 for s in b}
+        cells = [f"{g.get(s, 0) / floor[s]:8.1f}x" for s in stages[:-1]]
+        print(f"{r['size']:<10} " + " ".join(cells) + f" {g['total'] / sum(floor.values()):8.1f}x")
 EOF
 echo "== the CPU tiles kernel on the same device, for comparison"
 timeout 90 "$RISKSEG_BIN" bench --anneal tiles --size 1920x1080 --frames 200 --json >"$OUT/bench_tiles.json" || status=1

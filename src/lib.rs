@@ -18,6 +18,7 @@
 
 #![deny(unsafe_op_in_unsafe_fn)]
 
+pub mod bandwidth;
 pub mod capi;
 pub mod engine;
 pub mod error;
@@ -30,6 +31,7 @@ pub mod stages;
 pub mod stream;
 pub mod vk;
 
+pub use bandwidth::CopyBandwidth;
 pub use engine::{AnnealChoice, BatchItem, Engine, EngineConfig, ExternalDevice};
 pub use error::{Error, Result};
 pub use params::{Criterion, Learning, NewWeight, Params, MAX_K, PARAM_NAMES};

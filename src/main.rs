@@ -137,6 +137,10 @@ struct BenchArgs {
     /// Set one parameter (after --config); repeatable.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
+    /// Also time the device's own buffer-to-buffer copy bandwidth (GPU
+    /// timestamps), the denominator of a GPU's bandwidth floors.
+    #[arg(long)]
+    device_bandwidth: bool,
     #[command(flatten)]
     engine: EngineArgs,
 }
@@ -201,6 +205,7 @@ fn main() -> ExitCode {
             config: a.config,
             sets: a.set,
             engine: a.engine.into(),
+            device_bandwidth: a.device_bandwidth,
         })
         .map(|()| true),
         Command::Devices { json } => cli::devices::cmd_devices(json).map(|()| true),

@@ -67,6 +67,8 @@ fn synthetic_sizes_json_and_plot() {
     let cpu = rs[0]["device"].as_str().unwrap().starts_with("llvmpipe");
     let want = riskseg::vk::workers::guest_halt_poll_ns().filter(|_| cpu);
     assert_eq!(rs[0]["guest_halt_poll_ns"].as_u64(), want);
+    // No copy timed without --device-bandwidth.
+    assert!(rs[0]["device_copy_gbps"].is_null());
     let img = decode(&plot).into_rgb8();
     assert_eq!(img.dimensions(), (1000, 560));
     // The annealing colour of the chart is there.
@@ -87,11 +89,16 @@ fn frames_of_a_folder_resized_and_several_streams() {
         "4",
         "--streams",
         "1,2",
+        "--device-bandwidth",
     ]);
     assert_eq!(rs.len(), 2);
     check_object(&rs[0], "64x48", 4, 1);
     check_object(&rs[1], "64x48", 4, 2);
     assert!(rs[0]["input"].as_str().unwrap().ends_with("frames"));
+    // One copy measurement, in every object.
+    let gbps = rs[0]["device_copy_gbps"].as_f64().unwrap();
+    assert!(gbps > 0.0 && gbps.is_finite(), "{gbps}");
+    assert_eq!(rs[1]["device_copy_gbps"], rs[0]["device_copy_gbps"]);
 }
 
 #[test]
@@ -106,10 +113,12 @@ fn text_table() {
         "--warmup",
         "0",
         "--copy-frames",
+        "--device-bandwidth",
     ]);
     let (stdout, stderr) = texts(&o);
     assert!(o.status.success(), "{stderr}");
     assert!(stdout.contains("fps"), "{stdout}");
+    assert!(stdout.contains("device copy bandwidth: "), "{stdout}");
     assert!(stdout.contains("anneal"), "{stdout}");
     assert!(stdout.lines().any(|l| l.starts_with("24x16 ")), "{stdout}");
 }

@@ -55,7 +55,16 @@ pub struct BenchOptions {
     pub sets: Vec<String>,
     /// Device and kernel choice.
     pub engine: super::run::EngineOptions,
+    /// Also time the device's own copy bandwidth ([`COPY_BYTES`] ×
+    /// [`COPY_ROUNDS`]), the denominator of a GPU's floors.
+    pub device_bandwidth: bool,
 }
+
+/// Bytes of each timed device copy of `--device-bandwidth` (capped by
+/// `Engine::copy_bandwidth` at an eighth of the device-local heap).
+pub const COPY_BYTES: u64 = 256 << 20;
+/// Copies timed, one after another, in one submission.
+pub const COPY_ROUNDS: u32 = 10;
 
 /// Parses `WxH` (also `WXH`), both at least 1.
 pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -170,6 +179,9 @@ pub struct Setup<'a> {
     pub spinners: usize,
     /// The guest's idle polling on a CPU device (`vk::workers::guest_halt_poll_ns`).
     pub guest_halt_poll_ns: Option<u64>,
+    /// With `--device-bandwidth`: the device's copy bandwidth, GB/s moved
+    /// (`Engine::copy_bandwidth`).
+    pub device_copy_gbps: Option<f64>,
 }
 
 impl SizeResult {
@@ -221,6 +233,7 @@ impl SizeResult {
             "pinned_workers": setup.pinned_workers,
             "spinners": setup.spinners,
             "guest_halt_poll_ns": setup.guest_halt_poll_ns,
+            "device_copy_gbps": setup.device_copy_gbps,
             "input": setup.input,
         })
     }
@@ -580,6 +593,12 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
     };
     let engine = Engine::new(&opts.engine.config(false))?;
     let device = engine.device_info().name.clone();
+    // Before the sizes, while the device has no streams of ours.
+    let device_copy_gbps = if opts.device_bandwidth {
+        Some(engine.copy_bandwidth(COPY_BYTES, COPY_ROUNDS)?.moved_gbps())
+    } else {
+        None
+    };
     let chatty = !opts.json && std::io::stderr().is_terminal();
     let warmup = opts.warmup.unwrap_or(3);
 
@@ -632,6 +651,7 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
             pinned_workers: engine.pinned_workers(),
             spinners: engine.spinners(),
             guest_halt_poll_ns: halt_poll,
+            device_copy_gbps,
         };
         let all: Vec<serde_json::Value> = results.iter().map(|r| r.json(&setup, &params)).collect();
         println!("{}", serde_json::Value::Array(all));
@@ -659,6 +679,13 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
             params.k,
             params.k_max
         );
+        if let Some(gbps) = device_copy_gbps {
+            println!(
+                "device copy bandwidth: {gbps:.1} GB/s moved (read + written; {COPY_ROUNDS} copies \
+                 of {} MiB)",
+                COPY_BYTES >> 20
+            );
+        }
         print!("{}", table(&results));
     }
     Ok(())

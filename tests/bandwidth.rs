@@ -1,0 +1,32 @@
+//! `Engine::copy_bandwidth`, the device copy that sets a GPU's floors
+//! (docs/performance.md): it runs under synchronization validation without
+//! an error and gives a finite, positive bandwidth.
+
+mod common;
+
+#[test]
+fn copy_bandwidth_is_measured_cleanly() {
+    let engine = common::engine();
+    let heap = engine
+        .device_info()
+        .heaps
+        .iter()
+        .filter(|h| h.1)
+        .map(|h| h.0)
+        .max()
+        .unwrap();
+    let mib = 1 << 20;
+    let b = engine.copy_bandwidth(16 * mib, 4).unwrap();
+    assert_eq!(b.bytes, (16 * mib).min(heap / 8));
+    assert_eq!(b.copies, 4);
+    let gbps = b.moved_gbps();
+    assert!(gbps.is_finite() && gbps > 0.0, "{b:?}: {gbps} GB/s");
+    // Sizes round up to 4 bytes; zero copies are one.
+    let small = engine.copy_bandwidth(5, 0).unwrap();
+    assert_eq!((small.bytes, small.copies), (8, 1));
+    assert!(small.seconds > 0.0);
+    // Beyond an eighth of the device-local heap the copy is capped.
+    let capped = engine.copy_bandwidth(u64::MAX, 1).unwrap();
+    assert_eq!(capped.bytes, (heap / 8).max(4).div_ceil(4) * 4);
+    common::assert_no_validation_errors(&engine);
+}
