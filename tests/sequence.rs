@@ -9,7 +9,7 @@ mod common;
 
 use common::{seed, Rng};
 use riskseg::reference::{self, Reference};
-use riskseg::{Engine, EngineConfig, Learning, Params};
+use riskseg::{AnnealChoice, AnnealKernel, Engine, EngineConfig, Learning, Params};
 
 /// A textured static background (fixed per pixel) with sensor noise, and
 /// optionally a solid square of `color` at (x, y).
@@ -74,13 +74,31 @@ fn gpu_follows_reference_frame_by_frame_gpu_learning() {
     follows_reference_on(engine, 36, 29);
 }
 
+/// Everything a GPU does differently at once, on whatever device runs the
+/// tests: the rows annealing kernel, a GPU's learning and the staging
+/// copies of frames and outputs.
+#[test]
+fn gpu_follows_reference_frame_by_frame_gpu_configuration() {
+    let engine = common::engine_config(EngineConfig {
+        anneal: AnnealChoice::Rows,
+        gpu_learning: true,
+        copy_frames: true,
+        ..EngineConfig::validated()
+    });
+    assert!(!engine.direct_frames());
+    assert!(matches!(engine.anneal_kernel(), AnnealKernel::Rows { .. }));
+    follows_reference_on(engine, 36, 29);
+}
+
 /// The quad path's sequences again where llvmpipe is 4, 16, 32 and 64
-/// lanes wide (tests/stages.rs has the same for the stages).
+/// lanes wide (tests/stages.rs has the same for the stages): at 32, the
+/// last of them is a GPU's configuration at an NVIDIA GPU's subgroup size.
 #[test]
 fn quad_sequences_at_4_to_64_lanes() {
     common::rerun_at_llvmpipe_widths(&[
         "gpu_follows_reference_frame_by_frame_quads",
         "gpu_follows_reference_frame_by_frame_gpu_learning",
+        "gpu_follows_reference_frame_by_frame_gpu_configuration",
     ]);
 }
 
