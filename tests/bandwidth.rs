@@ -1,8 +1,11 @@
 //! `Engine::copy_bandwidth`, the device copy that sets a GPU's floors
 //! (docs/performance.md): it runs under synchronization validation without
-//! an error and gives a finite, positive bandwidth.
+//! an error and gives a finite, positive bandwidth; a failed allocation is
+//! an error that leaves the engine working.
 
 mod common;
+
+use riskseg::vk::memory::inject_allocation_failure;
 
 #[test]
 fn copy_bandwidth_is_measured_cleanly() {
@@ -28,5 +31,15 @@ fn copy_bandwidth_is_measured_cleanly() {
     // Beyond an eighth of the device-local heap the copy is capped.
     let capped = engine.copy_bandwidth(u64::MAX, 1).unwrap();
     assert_eq!(capped.bytes, (heap / 8).max(4).div_ceil(4) * 4);
+    // Either buffer's allocation failing is an allocation error that
+    // frees what was made; the engine goes on (this binary's only test:
+    // the injection is process-wide).
+    for n in 0..2 {
+        inject_allocation_failure(Some(n));
+        let e = engine.copy_bandwidth(mib, 1).unwrap_err();
+        inject_allocation_failure(None);
+        assert!(matches!(e, riskseg::Error::Allocation { .. }), "{e}");
+        assert!(engine.copy_bandwidth(mib, 1).is_ok());
+    }
     common::assert_no_validation_errors(&engine);
 }
