@@ -22,6 +22,12 @@ const COPY_TO_COPY: Hazard = Hazard {
     dst_access: A::TRANSFER_WRITE,
 };
 
+/// The largest copy timed: lavapipe of Mesa 25.0 takes a copy's size as a
+/// signed 32-bit count, and one of 2 GiB or more crashes inside it (a
+/// `memcpy` of a negative length, session 19; its heap is the host's RAM,
+/// so an eighth of it can pass 2 GiB).
+pub const MAX_COPY_BYTES: u64 = 1 << 30;
+
 /// A measured device-to-device copy.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CopyBandwidth {
@@ -46,8 +52,8 @@ impl Engine {
     /// to 4) from one device-local buffer to another, in one submission
     /// between two timestamps, after a fill of the source. `bytes` is
     /// capped at an eighth of the largest device-local heap, so the two
-    /// buffers fit beside a caller's streams. Needs timestamps on the
-    /// compute queue (`MissingFeature` otherwise).
+    /// buffers fit beside a caller's streams, and at [`MAX_COPY_BYTES`].
+    /// Needs timestamps on the compute queue (`MissingFeature` otherwise).
     pub fn copy_bandwidth(&self, bytes: u64, copies: u32) -> Result<CopyBandwidth> {
         let ctx = &self.ctx;
         if !ctx.timestamps {
@@ -65,7 +71,7 @@ impl Engine {
             .map(|h| h.0)
             .max()
             .unwrap_or(0);
-        let bytes = bytes.min(heap / 8).max(4).div_ceil(4) * 4;
+        let bytes = bytes.min(heap / 8).min(MAX_COPY_BYTES).max(4).div_ceil(4) * 4;
         let mut run = CopyRun {
             ctx,
             bufs: [Buffer::empty(), Buffer::empty()],

@@ -5,6 +5,7 @@
 
 mod common;
 
+use riskseg::bandwidth::MAX_COPY_BYTES;
 use riskseg::vk::memory::inject_allocation_failure;
 
 #[test]
@@ -20,7 +21,7 @@ fn copy_bandwidth_is_measured_cleanly() {
         .unwrap();
     let mib = 1 << 20;
     let b = engine.copy_bandwidth(16 * mib, 4).unwrap();
-    assert_eq!(b.bytes, (16 * mib).min(heap / 8));
+    assert_eq!(b.bytes, (16 * mib).min(heap / 8).min(MAX_COPY_BYTES));
     assert_eq!(b.copies, 4);
     let gbps = b.moved_gbps();
     assert!(gbps.is_finite() && gbps > 0.0, "{b:?}: {gbps} GB/s");
@@ -28,9 +29,11 @@ fn copy_bandwidth_is_measured_cleanly() {
     let small = engine.copy_bandwidth(5, 0).unwrap();
     assert_eq!((small.bytes, small.copies), (8, 1));
     assert!(small.seconds > 0.0);
-    // Beyond an eighth of the device-local heap the copy is capped.
+    // Beyond an eighth of the device-local heap, or 1 GiB, the copy is
+    // capped.
     let capped = engine.copy_bandwidth(u64::MAX, 1).unwrap();
-    assert_eq!(capped.bytes, (heap / 8).max(4).div_ceil(4) * 4);
+    let cap = (heap / 8).min(MAX_COPY_BYTES).max(4).div_ceil(4) * 4;
+    assert_eq!(capped.bytes, cap);
     // Either buffer's allocation failing is an allocation error that
     // frees what was made; the engine goes on (this binary's only test:
     // the injection is process-wide).
