@@ -71,7 +71,8 @@ impl Engine {
             .map(|h| h.0)
             .max()
             .unwrap_or(0);
-        let bytes = bytes.min(heap / 8).min(MAX_COPY_BYTES).max(4).div_ceil(4) * 4;
+        let cap = std::cmp::max(4, (heap / 8).min(MAX_COPY_BYTES));
+        let bytes = bytes.clamp(4, cap).div_ceil(4) * 4;
         let mut run = CopyRun {
             ctx,
             bufs: [Buffer::empty(), Buffer::empty()],

@@ -32,7 +32,7 @@ fn copy_bandwidth_is_measured_cleanly() {
     // Beyond an eighth of the device-local heap, or 1 GiB, the copy is
     // capped.
     let capped = engine.copy_bandwidth(u64::MAX, 1).unwrap();
-    let cap = (heap / 8).min(MAX_COPY_BYTES).max(4).div_ceil(4) * 4;
+    let cap = std::cmp::max(4, (heap / 8).min(MAX_COPY_BYTES)).div_ceil(4) * 4;
     assert_eq!(capped.bytes, cap);
     // Either buffer's allocation failing is an allocation error that
     // frees what was made; the engine goes on (this binary's only test:
