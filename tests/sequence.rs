@@ -90,11 +90,10 @@ fn gpu_follows_reference_frame_by_frame_gpu_configuration() {
     follows_reference_on(engine, 36, 29);
 }
 
-/// The quad path's sequences again where llvmpipe is 4, 16, 32 and 64
-/// lanes wide (tests/stages.rs has the same for the stages): at 32, the
-/// last of them is a GPU's configuration at an NVIDIA GPU's subgroup size.
+/// The quad path's sequences again where llvmpipe is 4 and 16 lanes wide
+/// (tests/stages.rs has the same for the stages).
 #[test]
-fn quad_sequences_at_4_to_64_lanes() {
+fn quad_sequences_at_4_and_16_lanes() {
     common::rerun_at_llvmpipe_widths(&[
         "gpu_follows_reference_frame_by_frame_quads",
         "gpu_follows_reference_frame_by_frame_gpu_learning",

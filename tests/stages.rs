@@ -418,11 +418,11 @@ fn learn_matches_reference() {
 /// The tests whose shaders or dispatch shapes depend on the subgroup
 /// size (the tiles kernel's workgroup, the rows kernel's shuffles,
 /// learn4's walk and its grid under llvmpipe's loop limit), rerun in child
-/// processes of this test binary where llvmpipe is 4, 16, 32 and 64 lanes
-/// wide instead of 8 ([`common::rerun_at_llvmpipe_widths`]). Otherwise CI
-/// would see one subgroup size, while GPUs have 32 or 64.
+/// processes of this test binary where llvmpipe is 4 and 16 lanes wide
+/// instead of 8 ([`common::rerun_at_llvmpipe_widths`]). Otherwise CI would
+/// see one subgroup size.
 #[test]
-fn subgroup_size_dependent_stages_at_4_to_64_lanes() {
+fn subgroup_size_dependent_stages_at_4_and_16_lanes() {
     common::rerun_at_llvmpipe_widths(&[
         "anneal_matches_reference_tiles_kernel",
         "anneal_matches_reference_rows_subgroup_kernel",

@@ -70,13 +70,16 @@ pub fn assert_int64(engine: &Engine, wanted: bool) {
 }
 
 /// Reruns `tests` (exact names) of the calling test binary in child
-/// processes where llvmpipe is 4, 16, 32 and 64 lanes wide
-/// (`LP_NATIVE_VECTOR_WIDTH` 128 to 2048 bits; 8 lanes by default on a
-/// 256-bit CPU; 32 is an NVIDIA GPU's subgroup, 64 an AMD GPU's): each
+/// processes where llvmpipe is 4 and 16 lanes wide (`LP_NATIVE_VECTOR_WIDTH`
+/// 128 and 512 bits; 8 lanes by default on a 256-bit CPU; 512 is
+/// llvmpipe's `LP_MAX_VECTOR_WIDTH`, and wider is out of its range): each
 /// child engine asserts that width ([`LANES_VAR`]), and every test must
-/// pass. The variable sets only llvmpipe's width, so on another default
-/// device this says so and returns: there the tests run at that device's
-/// own subgroup size.
+/// pass. The children run without Mesa's on-disk shader cache: Mesa 25.0's
+/// lavapipe does not key it on the width, so code compiled at one width
+/// would later run at another, with wrong results (session 19). The
+/// variable sets only llvmpipe's width, so on another default device this
+/// says so and returns: there the tests run at that device's own
+/// subgroup size.
 pub fn rerun_at_llvmpipe_widths(tests: &[&str]) {
     let name = engine().device_info().name.clone();
     if !name.starts_with("llvmpipe") {
@@ -84,11 +87,12 @@ pub fn rerun_at_llvmpipe_widths(tests: &[&str]) {
         return;
     }
     let exe = std::env::current_exe().unwrap();
-    for (bits, lanes) in [(128, 4), (512, 16), (1024, 32), (2048, 64)] {
+    for (bits, lanes) in [(128, 4), (512, 16)] {
         let out = std::process::Command::new(&exe)
             .args(tests)
             .args(["--exact", "--test-threads", "2"])
             .env("LP_NATIVE_VECTOR_WIDTH", bits.to_string())
+            .env("MESA_SHADER_CACHE_DISABLE", "true")
             .env(LANES_VAR, lanes.to_string())
             .output()
             .unwrap();
