@@ -8,6 +8,7 @@
 #   scripts/sched_idle.sh [BIN=target/release/riskseg] [SIZE=320x240]
 #   FRAMES=300 DELAY=16 scripts/sched_idle.sh target/release/riskseg 1920x1080
 #   WINDOWS=5 scripts/sched_idle.sh   # unpinned and pinned workers, alternately
+#   MODES="pinned swapped" WIN=0.8 WINDOWS=3 scripts/sched_idle.sh  # the pinning reversed in turn
 #
 # Prints the idle fraction of the two CPUs (together, then per CPU with
 # its idle gaps over 2 ms and the longest) and, over the pairs of worker
@@ -22,7 +23,9 @@
 # for scripts/perf.sh. With WINDOWS=N it prints, for N pairs of windows in
 # one process, the idle fraction and the dispatches a second with the
 # compute workers unpinned and then pinned (docs/performance.md, "Workers
-# one to a CPU").
+# one to a CPU"), and each worker's busy time; MODES (default "unpinned
+# pinned") names the windows' modes in order, "swapped" pinning the
+# workers to the CPUs in reverse order.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-target/release/riskseg}
@@ -35,6 +38,7 @@ ANALYZE=$(cat <<'PY'
 import bisect, collections, re, statistics, sys
 pat = re.compile(r"\[(\d+)\]\s+([\d.]+): sched:sched_switch: .*prev_pid=(\d+) .*next_pid=(\d+)")
 runs, cur, t0, t1 = collections.defaultdict(list), {}, None, None
+where = collections.defaultdict(list)
 idle_gaps = collections.defaultdict(list)
 for line in sys.stdin:
     m = pat.match(line)
@@ -46,6 +50,7 @@ for line in sys.stdin:
     if cpu in cur:
         start, tid = cur[cpu]
         runs[tid].append((start, t))
+        where[tid].append((cpu, t - start))
         if tid == 0:
             idle_gaps[cpu].append(t - start)
     cur[cpu] = (t, nxt)
@@ -76,6 +81,9 @@ if len(pairs) > 1 and gaps:
           f"end skew {statistics.median(end_skew) * 1e6:.0f} us, gap between dispatches {statistics.median(gaps) * 1e6:.0f} us "
           f"(both workers off the CPUs {sum(gaps) / span:.3f} of the time)")
 print(f"workers busy {sum(busy[w] for w in workers) / (t1 - t0) * 1e3:.0f} ms/s together")
+# Each worker's own busy time, by its thread id and the CPU it ran on most.
+cpu_of = {w: collections.Counter(c for c, _ in where[w]).most_common(1)[0][0] for w in workers if where[w]}
+print("worker busy " + ", ".join(f"{w}@cpu{cpu_of.get(w, '?')} {busy[w] / (t1 - t0) * 1e3:.0f} ms/s" for w in sorted(workers)))
 others = [tid for tid, _ in busy.most_common(6) if tid != 0 and tid not in workers][:2]
 print("next busiest threads (the queue thread, the calling thread): "
       + ", ".join(f"{busy[tid] / (t1 - t0) * 1e3:.0f} ms/s" for tid in others))
@@ -111,15 +119,20 @@ count=$(echo "$threads" | awk '$2 ~ /^llvmpipe-[0-9]+$/' | wc -l)
 workers=$(echo "$threads" | tail -n +"$((last + 1))" | awk -v n="$main_name" '$2 == n {print $1}' | head -n "$count")
 all=$(taskset -pc "$bench" | sed 's/.*: //')
 echo "workers: $(echo $workers) (CPUs $all)"
+nw=$(echo $workers | wc -w)
 for _ in $(seq "$WINDOWS"); do
-    for mode in unpinned pinned; do
-        cpu=0
+    for mode in ${MODES:-unpinned pinned}; do
+        i=0
         for t in $workers; do
-            if [ "$mode" = pinned ]; then taskset -pc "$cpu" "$t" >/dev/null; else taskset -pc "$all" "$t" >/dev/null; fi
-            cpu=$((cpu + 1))
+            case $mode in
+                pinned) taskset -pc "$i" "$t" >/dev/null ;;
+                swapped) taskset -pc "$((nw - 1 - i))" "$t" >/dev/null ;;
+                *) taskset -pc "$all" "$t" >/dev/null ;;
+            esac
+            i=$((i + 1))
         done
         sleep 0.2
         perf record -a -e sched:sched_switch -o "$OUT/sched.data" sleep "${WIN:-0.7}" >/dev/null 2>&1
-        echo "$mode: $(analyze "$OUT/sched.data" | grep -E "^idle fraction|dispatches/s" | sed 's/: median.*//' | paste -sd ';' -)"
+        echo "$mode: $(analyze "$OUT/sched.data" | grep -E "^idle fraction|dispatches/s|^worker busy" | sed 's/: median.*//' | paste -sd ';' -)"
     done
 done
