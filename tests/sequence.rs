@@ -67,11 +67,7 @@ fn gpu_follows_reference_frame_by_frame_quads() {
 /// on whatever device runs the tests (`EngineConfig::gpu_learning`).
 #[test]
 fn gpu_follows_reference_frame_by_frame_gpu_learning() {
-    let engine = common::engine_config(EngineConfig {
-        gpu_learning: true,
-        ..EngineConfig::validated()
-    });
-    follows_reference_on(engine, 36, 29);
+    follows_reference_on(common::gpu_learning_engine(), 36, 29);
 }
 
 /// Everything a GPU does differently at once, on whatever device runs the

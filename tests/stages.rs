@@ -335,7 +335,7 @@ fn learn_matches_reference() {
     // With and without the INT64 variants (64-bit stores), where the
     // device has them, and learning as on a GPU (replace4 after learn4).
     let [with, without] = common::int64_engines();
-    for engine in [with, without, gpu_learning_engine()] {
+    for engine in [with, without, common::gpu_learning_engine()] {
         for (w, h) in SIZES {
             for frame_index in [0u64, 50] {
                 let params = Params {
@@ -444,16 +444,6 @@ fn validation_canary_records_errors() {
     );
 }
 
-/// An engine that learns as on a GPU even on a CPU device
-/// (`EngineConfig::gpu_learning`): learn4 one invocation per quad, then
-/// replace4's grid over one replacement list.
-fn gpu_learning_engine() -> riskseg::Engine {
-    common::engine_config(EngineConfig {
-        gpu_learning: true,
-        ..EngineConfig::validated()
-    })
-}
-
 /// Learning where every quad is listed for replacement and every pixel
 /// uses all k = 16 slots, at 1920×1080: the walk of the replacement lists
 /// is the longest loop any shader runs (on a CPU device, over 4,000 list
@@ -475,7 +465,10 @@ fn learn_replaces_every_quad_of_a_full_model_gpu_learning() {
 
 fn check_full_replacement(gpu_learning: bool) {
     let (engine, name) = if gpu_learning {
-        (gpu_learning_engine(), "full_replacement_gpu_learning")
+        (
+            common::gpu_learning_engine(),
+            "full_replacement_gpu_learning",
+        )
     } else {
         (
             common::engine(),

@@ -46,6 +46,16 @@ pub fn engine_config(config: EngineConfig) -> Engine {
     }
 }
 
+/// An engine that learns as on a GPU even on a CPU device
+/// (`EngineConfig::gpu_learning`): learn4 one invocation per quad, then
+/// replace4's grid over one replacement list.
+pub fn gpu_learning_engine() -> Engine {
+    engine_config(EngineConfig {
+        gpu_learning: true,
+        ..EngineConfig::validated()
+    })
+}
+
 /// Engines on the default device: with the INT64 shader variants (64-bit
 /// stores) where the device has them, and without. On a CPU device
 /// (lavapipe, CI) the first must have them, so that both variants are
