@@ -107,6 +107,9 @@ if [ "$type" != DISCRETE_GPU ] && [ "$type" != INTEGRATED_GPU ] && [ "${ALLOW_CP
 fi
 
 status=0
+# One test at a time, as cargo runs them here (.cargo/config.toml): the
+# bundled validation layer is the same 1.3.239 (docs/algorithm.md §8).
+export RUST_TEST_THREADS=${RUST_TEST_THREADS:-1}
 if [ "${SKIP_TESTS:-0}" != 1 ]; then
     # The default device is the GPU when one is present (discrete first).
     if [ "$bundle" = 1 ]; then
