@@ -7,7 +7,7 @@ use gpu_allocator::MemoryLocation;
 
 use crate::engine::{Context, Engine};
 use crate::error::{Error, Result, VkCall};
-use crate::vk::command::{Hazard, EARLIER_WORK_TO_COPY};
+use crate::vk::command::{command_buffer, Hazard, EARLIER_WORK_TO_COPY};
 use crate::vk::memory::Buffer;
 
 type S = vk::PipelineStageFlags2;
@@ -117,17 +117,8 @@ impl CopyRun<'_> {
                     Buffer::new(d, &mut alloc, name, bytes, usage, MemoryLocation::GpuOnly)?;
             }
         }
-        let info = vk::CommandPoolCreateInfo::default()
-            .queue_family_index(ctx.queue_family)
-            .flags(vk::CommandPoolCreateFlags::TRANSIENT);
-        // SAFETY: valid device.
-        self.pool = unsafe { d.create_command_pool(&info, None) }.vk("vkCreateCommandPool")?;
-        let info = vk::CommandBufferAllocateInfo::default()
-            .command_pool(self.pool)
-            .level(vk::CommandBufferLevel::PRIMARY)
-            .command_buffer_count(1);
-        // SAFETY: valid pool; the buffer is freed with it.
-        let cb = unsafe { d.allocate_command_buffers(&info) }.vk("vkAllocateCommandBuffers")?[0];
+        let cb;
+        (self.pool, cb) = command_buffer(d, ctx.queue_family)?;
         let info = vk::QueryPoolCreateInfo::default()
             .query_type(vk::QueryType::TIMESTAMP)
             .query_count(2);
@@ -182,14 +173,13 @@ impl CopyRun<'_> {
             )
         }
         .vk("vkGetQueryPoolResults")?;
-        let ticks = ts[1].wrapping_sub(ts[0]) & ctx.timestamp_mask;
-        let seconds = ticks as f64 * f64::from(ctx.limits.timestamp_period) * 1e-9;
-        if seconds > 0.0 && seconds.is_finite() {
-            Ok(seconds)
+        let ns = ctx.timestamp_ns(ts[0], ts[1]);
+        if ns > 0.0 && ns.is_finite() {
+            Ok(ns * 1e-9)
         } else {
             Err(Error::MissingFeature {
                 device: ctx.info.name.clone(),
-                feature: format!("timestamps that advance over a copy ({ticks} ticks)"),
+                feature: format!("timestamps that advance over a copy ({ns} ns)"),
             })
         }
     }

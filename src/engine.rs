@@ -165,6 +165,12 @@ pub(crate) struct Context {
 }
 
 impl Context {
+    /// Nanoseconds from timestamp `a` to a later timestamp `b` of the
+    /// compute queue (the difference wrapped to its valid bits).
+    pub fn timestamp_ns(&self, a: u64, b: u64) -> f64 {
+        (b.wrapping_sub(a) & self.timestamp_mask) as f64 * f64::from(self.limits.timestamp_period)
+    }
+
     /// The allocator, even if another thread panicked while holding it.
     pub fn allocator(&self) -> MutexGuard<'_, ManuallyDrop<Allocator>> {
         self.allocator.lock().unwrap_or_else(|p| p.into_inner())

@@ -627,19 +627,7 @@ impl Stream {
         }
 
         for slot in &mut self.slots {
-            let info = vk::CommandPoolCreateInfo::default()
-                .queue_family_index(ctx.queue_family)
-                .flags(vk::CommandPoolCreateFlags::TRANSIENT);
-            // SAFETY: valid device.
-            slot.cmd_pool =
-                unsafe { d.create_command_pool(&info, None) }.vk("vkCreateCommandPool")?;
-            let info = vk::CommandBufferAllocateInfo::default()
-                .command_pool(slot.cmd_pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(1);
-            // SAFETY: valid pool.
-            slot.cmd =
-                unsafe { d.allocate_command_buffers(&info) }.vk("vkAllocateCommandBuffers")?[0];
+            (slot.cmd_pool, slot.cmd) = command::command_buffer(d, ctx.queue_family)?;
             // SAFETY: valid device.
             slot.fence = unsafe { d.create_fence(&vk::FenceCreateInfo::default(), None) }
                 .vk("vkCreateFence")?;
@@ -1237,9 +1225,7 @@ impl Stream {
                 )
                 .vk("vkGetQueryPoolResults")?;
         }
-        let period = f64::from(self.ctx.limits.timestamp_period) * 1e-6;
-        let mask = self.ctx.timestamp_mask;
-        let ms = |a: usize, b: usize| (ts[b].wrapping_sub(ts[a]) & mask) as f64 * period;
+        let ms = |a: usize, b: usize| self.ctx.timestamp_ns(ts[a], ts[b]) * 1e-6;
         Ok(Some(Timings {
             upload_ms: ms(0, 1),
             edges_ms: ms(1, 2),

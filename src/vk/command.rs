@@ -4,6 +4,8 @@
 
 use ash::vk;
 
+use crate::error::{Result, VkCall};
+
 type S = vk::PipelineStageFlags2;
 type A = vk::AccessFlags2;
 
@@ -134,6 +136,32 @@ impl Sync2 {
                 None => device.cmd_write_timestamp2(cb, stage, pool, query),
                 Some(ext) => ext.cmd_write_timestamp2(cb, stage, pool, query),
             }
+        }
+    }
+}
+
+/// A transient command pool on `queue_family` and one primary command
+/// buffer from it, freed with the pool (which the caller destroys).
+pub fn command_buffer(
+    device: &ash::Device,
+    queue_family: u32,
+) -> Result<(vk::CommandPool, vk::CommandBuffer)> {
+    let info = vk::CommandPoolCreateInfo::default()
+        .queue_family_index(queue_family)
+        .flags(vk::CommandPoolCreateFlags::TRANSIENT);
+    // SAFETY: valid device.
+    let pool = unsafe { device.create_command_pool(&info, None) }.vk("vkCreateCommandPool")?;
+    let info = vk::CommandBufferAllocateInfo::default()
+        .command_pool(pool)
+        .level(vk::CommandBufferLevel::PRIMARY)
+        .command_buffer_count(1);
+    // SAFETY: valid pool.
+    match unsafe { device.allocate_command_buffers(&info) }.vk("vkAllocateCommandBuffers") {
+        Ok(cbs) => Ok((pool, cbs[0])),
+        Err(e) => {
+            // SAFETY: nothing was allocated from the pool.
+            unsafe { device.destroy_command_pool(pool, None) };
+            Err(e)
         }
     }
 }
