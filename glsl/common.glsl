@@ -1,14 +1,9 @@
 // Shared declarations of every riskseg compute shader. The CPU twin of each
 // shader is in src/reference/; buffer layouts are documented there and in
 // docs/algorithm.md.
-#extension GL_EXT_shader_8bit_storage : require
-#ifdef INT64
-#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
-#endif
-
 layout(local_size_x_id = 0) in;
 
-// Push constants: one block for every stage (src/stages.rs `Push`).
+// Push constants: one block for every kernel (src/kernels.rs `Push`).
 layout(push_constant, std430) uniform Push {
     uint width;
     uint height;
@@ -32,29 +27,28 @@ layout(push_constant, std430) uniform Push {
     uint steps;           // annealing steps of this dispatch
     float calibration_a;  // output map sigmoid(a logit(p) + b), FLAG_CALIBRATE
     float calibration_b;
-    uint tile_rows;       // tile height of anneal_tiles.comp
+    uint tile_rows;       // tile height of anneal.comp's tiles path
 } pc;
 
 const uint FLAG_CONDITIONAL = 1u;
 const uint FLAG_PAPER_EQ3 = 2u;
 const uint FLAG_POSTERIOR = 4u;  // new prototypes take max(w_new, p(b))
 const uint FLAG_CALIBRATE = 8u; // calibrate the output p(obstacle)
-// classify4: first apply the previous frame's deferred weight update (its
+// classify: first apply the previous frame's deferred weight update (its
 // p(b) in src, its aux, the learning fields of this push), storing the
-// weights (src/stream.rs `Stream::deferred`).
+// weights (src/stream/mod.rs `Stream::deferred`).
 const uint FLAG_PENDING = 16u;
-// classify4: that update alone, no classification stored (a flush).
+// classify: that update alone, no classification stored (a flush).
 const uint FLAG_UPDATE_ONLY = 32u;
-// The frame has no mask (the buffer is cleared): learn4 and replace4 do
-// not load it (`load_mask_if_any`: learning −3 % at 1920x1080; in the tiles
-// kernel the loop cost what the loads did).
+// The frame has no mask (the buffer is cleared): learn and replace do not
+// load it (`load_mask_if_any`).
 const uint FLAG_NO_MASK = 64u;
 
 const uint OCCUPIED = 0xFF000000u;
 const uint AUX_HAS = 0x80u;
 const uint AUX_ACTIVE = 0x40u;
-// Set by learning (learn4, replace4): the deferred weight update skips the
-// pixel (known, or already learned by replace4).
+// Set by learning (learn, replace): the deferred weight update skips the
+// pixel (known, past the frame, or already learned by replace).
 const uint AUX_SKIP = 0x20u;
 const uint AUX_INDEX = 0x1Fu;
 
@@ -62,48 +56,19 @@ layout(std430, set = 0, binding = 0) readonly buffer Frame { uint frame[]; };
 layout(std430, set = 0, binding = 1) buffer Protos { uint protos[]; };
 layout(std430, set = 0, binding = 3) buffer Bits { uint bits[]; };
 layout(std430, set = 0, binding = 5) buffer Src { float src[]; };
-#ifdef QUAD
-// Quad shaders (classify4, learn4, replace4, edges4): one invocation per
-// four consecutive pixels (edges4: per word of edge bits), storing four
-// values with one vec4 store where it can (on lavapipe every store
-// instruction runs a per-lane loop, whatever its width); used only when
-// the pixel count is a multiple of 4. The tiles kernel takes the vec4
-// views for its stores at any size (the state buffers are whole quads).
+// Every kernel but annealing's rows path takes four consecutive pixels (a
+// quad) per invocation and stores their four values with one vec4 store.
+// The per-pixel buffers are padded to whole quads (src/stream/resources.rs),
+// so the last, partial quad of a frame whose pixel count is not a multiple
+// of 4 is in bounds; its pixels past the frame are masked (`quad_outside`).
 layout(std430, set = 0, binding = 2) buffer Weights { vec4 weights4[]; };
 layout(std430, set = 0, binding = 4) buffer Stat { vec4 stat4[]; };
 layout(std430, set = 0, binding = 6) buffer Dst { vec4 dst4[]; };
 layout(std430, set = 0, binding = 7) buffer Aux { uint aux4[]; }; // 4 aux bytes
-// Four-value stores. On lavapipe a storage-buffer store is a loop over the
-// SIMD lanes storing each component with its own bounds check, so a vec4
-// store is four scalar stores per lane; the INT64 variant of a shader
-// (build.rs, on devices with shaderInt64) stores the same bytes as two
-// 64-bit components, through 64-bit views of the same bindings.
-#ifdef INT64
-layout(std430, set = 0, binding = 2) buffer Weights64 { u64vec2 weights64[]; };
-layout(std430, set = 0, binding = 4) buffer Stat64 { u64vec2 stat64[]; };
-layout(std430, set = 0, binding = 6) buffer Dst64 { u64vec2 dst64[]; };
-u64vec2 pairs(vec4 v) {
-    uvec4 u = floatBitsToUint(v); // little-endian: x is the low word
-    return u64vec2(uint64_t(u.x) | (uint64_t(u.y) << 32), uint64_t(u.z) | (uint64_t(u.w) << 32));
-}
-void store_weights4(int i, vec4 v) { weights64[i] = pairs(v); }
-void store_stat4(uint i, vec4 v) { stat64[i] = pairs(v); }
-void store_dst4(uint i, vec4 v) { dst64[i] = pairs(v); }
-#else
-void store_weights4(int i, vec4 v) { weights4[i] = v; }
-void store_stat4(uint i, vec4 v) { stat4[i] = v; }
-void store_dst4(uint i, vec4 v) { dst4[i] = v; }
-#endif
-#else
-layout(std430, set = 0, binding = 2) buffer Weights { float weights[]; };
-layout(std430, set = 0, binding = 4) buffer Stat { float stat[]; };
-layout(std430, set = 0, binding = 6) buffer Dst { float dst[]; };
-layout(std430, set = 0, binding = 7) buffer Aux { uint8_t aux[]; };
-#endif
 // Known pixels (the robot, from the caller's mask), one bit per pixel.
 layout(std430, set = 0, binding = 8) readonly buffer Mask { uint mask[]; };
-// Prototype replacement, gathered by learn4.comp and done by replace4.comp
-// on a GPU, by learn4.comp's own workgroups on a CPU device (src/stream.rs
+// Prototype replacement, gathered by learn.comp and done by replace.comp
+// on a GPU, by learn.comp's own workgroups on a CPU device (src/kernels.rs
 // `Buf::Replace`): the quads with a pixel to replace, and their counts
 // (zeroed by a fill at the start of every frame that learns). On a GPU one
 // list from entry 0 and count 0; on a CPU device workgroup w lists the
@@ -113,18 +78,17 @@ layout(std430, set = 0, binding = 9) buffer Replace { uint replace_list[]; };
 layout(std430, set = 0, binding = 10) buffer ReplaceCount { uint replace_counts[]; };
 // Slots in use, one byte per pixel (pixel 4q + c in byte c of word q):
 // 1 + the highest occupied slot, 0 for none; every slot from it on is
-// empty, so the quad shaders stop their prototype loops there
-// (src/stream.rs `Buf::Slots`; kept by replace4.comp, derived from the
+// empty, so the quad kernels stop their prototype loops there
+// (src/kernels.rs `Buf::Slots`; kept by replace.glsl, derived from the
 // model by `Stream::set_model`).
 layout(std430, set = 0, binding = 11) buffer Slots { uint slots4[]; };
 
-// The same buffers as read-only storage texel buffers (src/stream.rs
-// TEXEL_VIEWS, bound in TEXEL_BINDING_ORDER): every load but the
-// replacement list's and count's (replace4) goes through these, every
-// store through the storage buffers above. On lavapipe an image load is a quarter of the
-// cost of a storage-buffer load, which runs a per-lane loop with a branch
-// per lane (docs/performance.md). A shader never loads a value it stored
-// in the same dispatch.
+// The same buffers as read-only storage texel buffers (src/kernels.rs
+// `TEXEL_BINDINGS`): every load but the replacement list's and count's
+// goes through these, every store through the storage buffers above (on
+// lavapipe an image load costs a fraction of a storage-buffer load, which
+// runs a per-lane loop). A kernel never loads a value it stored in the
+// same dispatch.
 layout(set = 0, binding = 12, r32ui) readonly uniform uimageBuffer frame_t;
 layout(set = 0, binding = 13, r32ui) readonly uniform uimageBuffer protos_t;
 layout(set = 0, binding = 14, r32f) readonly uniform imageBuffer weights_t;
@@ -133,7 +97,7 @@ layout(set = 0, binding = 16, r32f) readonly uniform imageBuffer stat_t;
 layout(set = 0, binding = 17, r32f) readonly uniform imageBuffer src_t;
 layout(set = 0, binding = 18, r32ui) readonly uniform uimageBuffer mask_t;
 
-// Four-texel views of the same buffers, for the quad shaders.
+// Four-texel views of the same buffers, for the quad kernels.
 layout(set = 0, binding = 19, rgba32ui) readonly uniform uimageBuffer frame4_t;
 layout(set = 0, binding = 20, rgba32ui) readonly uniform uimageBuffer protos4_t;
 layout(set = 0, binding = 21, rgba32f) readonly uniform imageBuffer weights4_t;
@@ -151,9 +115,7 @@ float load_stat(uint i) { return imageLoad(stat_t, int(i)).r; }
 float load_src(uint i) { return imageLoad(src_t, int(i)).r; }
 uint load_mask(uint i) { return imageLoad(mask_t, int(i)).r; }
 // Mask word i, or 0 where the frame has no mask: a loop whose trip count
-// is uniform (0 or 1). lavapipe runs the body even when no lane enters,
-// with every lane off, which costs less than the load it replaced
-// (learning −3 %; docs/performance.md).
+// is uniform (0 or 1), which a CPU driver skips where an if would load.
 uint load_mask_if_any(uint i) {
     uint m = 0u;
     for (uint n = (pc.flags & FLAG_NO_MASK) != 0u ? 0u : 1u; n > 0u; --n) {
@@ -168,8 +130,8 @@ uint slots_bound(uint q) {
     uint s = imageLoad(slots_t, int(q)).r;
     return max(max(s & 0xFFu, (s >> 8) & 0xFFu), max((s >> 16) & 0xFFu, s >> 24));
 }
-// Eq. 9 (src/reference/learn.rs), for learn.comp, replace4.comp and the
-// deferred update in classify4.comp: β̃ = β·p(b) on conditional frames,
+// Eq. 9 (src/reference/learn.rs), for replace.glsl and the deferred update
+// in classify.comp: β̃ = β·p(b) on conditional frames,
 // else β; an occupied slot's weight decays by β̃/k and the winner's gains
 // β̃, clamped to [0, 1]. `precise`: no fused multiply-add, bit-identical to
 // the reference's separate multiply and add.
@@ -199,25 +161,23 @@ uint load_aux(uint p) { return (load_aux4(p >> 2) >> (8u * (p & 3u))) & 0xFFu; }
 // p(obstacle) written for a known (masked) pixel.
 const float KNOWN = -1.0;
 
-// The order of a dispatch's workgroups over the frame. llvmpipe (Mesa
-// 22.3) hands each of its T threads one equal, contiguous run of a
+// The order of a dispatch's workgroups over the frame. A CPU driver such as
+// llvmpipe hands each of its T threads one equal, contiguous run of a
 // dispatch's workgroups (x fastest, then y, then z), so where the cost
-// varies by region (the slots in use, replacements) one thread finished
-// early and waited. On a CPU device the host dispatches X × Y × T groups
+// varies by region (the slots in use, replacements) one thread would finish
+// early and wait. On a CPU device the host dispatches X × Y × T groups
 // (src/vk/command.rs `dispatch_size`): thread z's run is the slab
 // gl_WorkGroupID.z = z, and its Y rows of X workgroups go to chunks z,
 // z + T, z + 2T, … of the frame, so every thread covers the whole frame
-// evenly and still walks it in order (one memory stream per buffer). A
-// bijection onto [0, X·Y·T); groups past the work return. GPUs get T = 1
-// (the identity). No division: llvmpipe runs a vector integer division
-// as one scalar division per lane, which cost the lightest pass (learning)
-// 25 % when the order was computed from a linear index.
+// evenly and still walks it in order. A bijection onto [0, X·Y·T); groups
+// past the work return. GPUs get T = 1 (the identity). No division: a CPU
+// driver divides vectors lane by lane.
 uint workgroup_index() {
     return (gl_WorkGroupID.y * gl_NumWorkGroups.z + gl_WorkGroupID.z) * gl_NumWorkGroups.x
         + gl_WorkGroupID.x;
 }
-// Linear pixel index of this invocation (of its quad, word or tile in the
-// shaders that take several pixels), whatever the dispatch's shape.
+// Linear index of this invocation's item (its quad, word or tile),
+// whatever the dispatch's shape.
 uint pixel_index() {
     return workgroup_index() * gl_WorkGroupSize.x + gl_LocalInvocationID.x;
 }
@@ -225,14 +185,12 @@ uint pixel_index() {
 // The model's layout: the slots in two halves, the first h = ceil(k/2)
 // slots of every pixel before the other k − h, each half prototype-major
 // within blocks of 32 pixels, so that a half's prototypes (or weights) of
-// a block are contiguous (h · 128 bytes). A SIMD group of lavapipe
-// (8 lanes, 32 pixels in the quad shaders) or a GPU warp reads one or two
+// a block are contiguous (h · 128 bytes). A GPU warp (32 lanes) or a CPU
+// SIMD group (8 lanes, 32 pixels in the quad kernels) reads one or two
 // cache lines per prototype, and a thread's loads form one memory stream
 // per half. The prototype loops stop at the slots in use (slots_bound),
-// often within the first half; in one block of all k slots the unused
-// ones lay between the used ones of consecutive blocks, and a CPU's
-// streaming prefetcher fetched them too (classification −15 to −18 % at
-// 1920x1080 with the halves; src/stream.rs `model_index`).
+// often within the first half, so the unused slots of the second half are
+// never fetched (src/layout.rs `model_index`).
 uint model_block(uint i, uint b) {
     uint h = (pc.k + 1u) >> 1;
     uint blocks = (pc.npix + 31u) >> 5;
@@ -248,9 +206,8 @@ int model_index4(uint i, uint q) {
 }
 
 // The texels of quad q's slots, for the prototype loops: stepped from the
-// first slot of each half, not model_index4 in the loop, whose push-
-// constant loads and multiplications LLVM does not hoist past the loop's
-// stores (classification −10 % at 320x240).
+// first slot of each half rather than model_index4 in the loop, whose
+// push-constant loads a compiler may not hoist past the loop's stores.
 struct SlotTexels {
     uint h;  // slots in the first half
     int lo;  // slot 0's texel
@@ -262,6 +219,15 @@ SlotTexels slot_texels(uint q) {
 }
 int slot_texel(SlotTexels s, uint i) {
     return (i < s.h ? s.lo : s.hi) + 8 * int(i);
+}
+
+// Quads of the frame, the last one partial where the pixel count is not a
+// multiple of 4.
+uint quads() { return (pc.npix + 3u) >> 2; }
+// Bit c set where pixel 4q + c of quad q is past the frame (the tail).
+uint quad_outside(uint q) {
+    uint left = pc.npix - 4u * q; // >= 1 for q < quads()
+    return left >= 4u ? 0u : (0xFu << left) & 0xFu;
 }
 
 ivec3 unpack_rgb(uint q) {

@@ -1,17 +1,17 @@
 // Prototype replacement of one listed quad (src/reference/learn.rs
 // `learn_pixel`): the weight update of each of its pixels (which the next
-// frame's classify4.comp then skips: AUX_SKIP), then replacement. A pixel
+// frame's classify.comp then skips: AUX_SKIP), then replacement. A pixel
 // that is not active and is allowed to replace takes the first empty slot,
 // else the occupied slot of least key (w, or |w − 0.5| with FLAG_PAPER_EQ3;
 // the first such slot on ties) over the weights as updated this frame,
-// computed here as the reference computes them. Included by replace4.comp
-// (a GPU: a grid walks the frame's list) and learn4.comp (a CPU device:
+// computed here as the reference computes them. Included by replace.comp
+// (a GPU: a grid walks the frame's list) and learn.comp (a CPU device:
 // each workgroup learns the quads it listed itself).
 
 // Learns quad q (pixels 4q .. 4q + 3) whole.
 void replace_quad(uint q) {
     uint p0 = q << 2;
-    uint known = (load_mask_if_any(p0 >> 5) >> (p0 & 31u)) & 0xFu;
+    uint known = ((load_mask_if_any(p0 >> 5) >> (p0 & 31u)) & 0xFu) | quad_outside(q);
     vec4 pb = imageLoad(src4_t, int(q));
     uint auxw = load_aux4(q);
     bool conditional = (pc.flags & FLAG_CONDITIONAL) != 0u;

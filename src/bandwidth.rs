@@ -1,11 +1,11 @@
 //! The device's own copy bandwidth, timed with GPU timestamps: the
-//! denominator of a GPU's bandwidth floors (docs/performance.md), as the
-//! host's memcpy (`scripts/memcpy_bw.rs`) is lavapipe's.
+//! denominator of the bandwidth floors (docs/performance.md).
 
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
-use crate::engine::{Context, Engine};
+use crate::context::Context;
+use crate::engine::Engine;
 use crate::error::{Error, Result, VkCall};
 use crate::vk::command::{command_buffer, Hazard, EARLIER_WORK_TO_COPY};
 use crate::vk::memory::Buffer;
@@ -23,9 +23,8 @@ const COPY_TO_COPY: Hazard = Hazard {
 };
 
 /// The largest copy timed: lavapipe of Mesa 25.0 takes a copy's size as a
-/// signed 32-bit count, and one of 2 GiB or more crashes inside it (a
-/// `memcpy` of a negative length, session 19; its heap is the host's RAM,
-/// so an eighth of it can pass 2 GiB).
+/// signed 32-bit count, and one of 2 GiB or more crashes inside it (its
+/// heap is the host's RAM, so an eighth of it can pass 2 GiB).
 pub const MAX_COPY_BYTES: u64 = 1 << 30;
 
 /// A measured device-to-device copy.
@@ -40,8 +39,7 @@ pub struct CopyBandwidth {
 }
 
 impl CopyBandwidth {
-    /// Bytes read plus bytes written per second, in GB/s (10⁹ bytes): the
-    /// same count as `scripts/memcpy_bw.rs`'s "moved".
+    /// Bytes read plus bytes written per second, in GB/s (10⁹ bytes).
     pub fn moved_gbps(&self) -> f64 {
         2.0 * self.bytes as f64 * f64::from(self.copies) / self.seconds / 1e9
     }

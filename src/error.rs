@@ -3,8 +3,9 @@
 
 use ash::vk;
 
-/// Everything that can go wrong in riskseg.
+/// Everything that can go wrong in riskseg. New variants may be added.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     /// A parameter is NaN, infinite or outside its documented range.
     #[error("invalid parameter `{field}`: {reason}")]
@@ -84,6 +85,10 @@ pub enum Error {
         #[source]
         source: gpu_allocator::AllocationError,
     },
+    /// A broken invariant of riskseg itself (a kernel the device's profile
+    /// has no pipeline for); please report it.
+    #[error("internal error: no pipeline for the {0} kernel")]
+    Internal(&'static str),
 }
 
 /// `Result` with riskseg's [`Error`].

@@ -4,8 +4,9 @@
 //! Per frame: edges (a Scharr-weighted Sobel, eq. 8 couplings), a
 //! background-modeling neural network (BNN) classification, spatial
 //! coherence by deterministic annealing, and conditional learning. Every
-//! shader has a plain-Rust twin in [`reference`](mod@reference), the executable
-//! specification; docs/algorithm.md gives the math.
+//! kernel has a plain-Rust twin in [`reference`](mod@reference), the
+//! executable specification; docs/algorithm.md gives the math and
+//! ARCHITECTURE.md the code's shape.
 //!
 //! ```no_run
 //! use riskseg::{Engine, EngineConfig, Params};
@@ -18,26 +19,30 @@
 
 #![deny(unsafe_op_in_unsafe_fn)]
 
-pub mod bandwidth;
+mod bandwidth;
 pub mod capi;
-pub mod engine;
-pub mod error;
-pub mod eval;
+mod context;
+mod engine;
+mod error;
+mod kernels;
+mod layout;
 pub mod model_file;
-pub mod params;
+mod params;
+mod plan;
+mod profile;
 pub mod reference;
 mod shaders;
-pub mod stages;
-pub mod stream;
-pub mod vk;
+mod stream;
+#[doc(hidden)]
+pub mod testing;
+mod vk;
 
-pub use bandwidth::CopyBandwidth;
-pub use engine::{AnnealChoice, BatchItem, Engine, EngineConfig, ExternalDevice};
+pub use bandwidth::{CopyBandwidth, MAX_COPY_BYTES};
+pub use engine::{BatchItem, Engine, EngineConfig, ExternalDevice, VALIDATION_ENV};
 pub use error::{Error, Result};
-pub use params::{Criterion, Learning, NewWeight, Params, MAX_K, PARAM_NAMES};
-pub use stages::Stage;
-pub use stream::{
-    Buf, FrameInput, FrameOutput, PixelFormat, Stream, Timings, FRAMES_IN_FLIGHT, KNOWN,
-};
+pub use layout::{Model, KNOWN};
+pub use params::{Criterion, FrameLearning, Learning, NewWeight, Params, G_NORM2, MAX_K, PARAM_NAMES};
+#[doc(hidden)]
+pub use stream::Stage;
+pub use stream::{FrameInput, FrameOutput, PixelFormat, Stream, Timings, FRAMES_IN_FLIGHT};
 pub use vk::device::{DeviceInfo, DeviceSelector};
-pub use vk::pipeline::AnnealKernel;

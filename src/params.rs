@@ -3,6 +3,11 @@
 
 use crate::error::{invalid, Result};
 
+/// The largest Sobel gradient sum S = Σ_c gx_c² + gy_c² with Scharr
+/// weights: 3·(16·255)², so G = min(1, sqrt(S / G_NORM2)) is 1 for a
+/// full-contrast step in all three channels (src/reference/edges.rs).
+pub const G_NORM2: f64 = 3.0 * (16.0 * 255.0) * (16.0 * 255.0);
+
 /// Largest number of prototypes per pixel the shaders support.
 pub const MAX_K: u32 = 16;
 
@@ -195,7 +200,7 @@ impl Params {
     /// A pixel is an edge pixel (G ≥ θ_edge) iff its integer squared
     /// gradient sum S reaches this (see [`crate::reference::edges`]).
     pub fn edge_threshold(&self) -> u32 {
-        let t = f64::from(self.theta_edge).powi(2) * crate::reference::edges::G_NORM2;
+        let t = f64::from(self.theta_edge).powi(2) * G_NORM2;
         // Largest representable S is 6·4080²·... far below u32::MAX; θ=1 stays reachable.
         t.ceil().min(f64::from(u32::MAX)) as u32
     }
@@ -349,5 +354,39 @@ impl Params {
     /// Whether the output calibration map is on (not a = 1 with b = 0).
     pub fn calibrates(&self) -> bool {
         !(self.calibration_a == 1.0 && self.calibration_b == 0.0)
+    }
+}
+
+/// How one frame learns: decided on the host from the frame index.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameLearning {
+    /// β̃ = β·p(b) and gated replacement, else β and unconditional.
+    pub conditional: bool,
+    /// Weight of a prototype created this frame.
+    pub w_new: f32,
+    /// Created prototypes take max(w_new, p(b)) (conditional frames with
+    /// `NewWeight::Posterior`).
+    pub posterior: bool,
+}
+
+impl FrameLearning {
+    /// The first `bootstrap_frames` frames learn traditionally and create
+    /// confident prototypes (`bootstrap_weight`); then `params.learning`
+    /// with `w_init`.
+    pub fn for_frame(params: &Params, frame_index: u64) -> Self {
+        if frame_index < u64::from(params.bootstrap_frames) {
+            FrameLearning {
+                conditional: false,
+                w_new: params.bootstrap_weight,
+                posterior: false,
+            }
+        } else {
+            let conditional = params.learning == Learning::Conditional;
+            FrameLearning {
+                conditional,
+                w_new: params.w_init,
+                posterior: conditional && params.new_weight == NewWeight::Posterior,
+            }
+        }
     }
 }

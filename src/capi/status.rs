@@ -176,6 +176,7 @@ pub fn status_of(e: &Error) -> riskseg_status {
         }
         Error::Vulkan { .. } => riskseg_status::Vulkan,
         Error::Allocation { .. } => riskseg_status::OutOfMemory,
+        Error::Internal(_) => riskseg_status::Vulkan,
         // Variants the library adds later, until they get their own code.
         #[allow(unreachable_patterns)]
         _ => riskseg_status::InvalidArgument,

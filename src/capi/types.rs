@@ -300,12 +300,6 @@ impl riskseg_engine_config {
             validation: self.validation != 0,
             sync_validation: self.sync_validation != 0,
             disable_subgroups: self.disable_subgroups != 0,
-            anneal: Default::default(),
-            disable_int64: false,
-            copy_frames: false,
-            gpu_learning: false,
-            disable_worker_pinning: false,
-            spin: false,
         })
     }
 }

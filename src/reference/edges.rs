@@ -11,7 +11,7 @@
 //! gives G = 1 and a gray step of Δ levels gives G = Δ / 255.
 
 /// Normalization of S: the S of a full-contrast step in all channels.
-pub const G_NORM2: f64 = 3.0 * (16.0 * 255.0) * (16.0 * 255.0);
+pub use crate::params::G_NORM2;
 
 const S: [i32; 3] = [3, 10, 3];
 

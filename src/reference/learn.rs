@@ -1,4 +1,5 @@
-//! Stage 4: learning (shader `glsl/learn.comp`).
+//! Stage 4: learning (shaders `glsl/learn.comp`, `glsl/replace.glsl` and
+//! the deferred update in `glsl/classify.comp`).
 //!
 //! β̃ = β·p(b) (conditional, p(b) the final annealed probability) or β
 //! (traditional and bootstrap). Every occupied slot:
@@ -10,41 +11,9 @@
 //! `Criterion::PaperEq3`; ties: lowest index).
 
 use super::{unpack, Model, AUX_ACTIVE, AUX_HAS, AUX_INDEX, OCCUPIED};
-use crate::params::{Criterion, Learning, NewWeight, Params};
-
-/// How one frame learns: decided on the host from the frame index.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FrameLearning {
-    /// β̃ = β·p(b) and gated replacement, else β and unconditional.
-    pub conditional: bool,
-    /// Weight of a prototype created this frame.
-    pub w_new: f32,
-    /// Created prototypes take max(w_new, p(b)) (conditional frames with
-    /// `NewWeight::Posterior`).
-    pub posterior: bool,
-}
-
-impl FrameLearning {
-    /// The first `bootstrap_frames` frames learn traditionally and create
-    /// confident prototypes (`bootstrap_weight`); then `params.learning`
-    /// with `w_init`.
-    pub fn for_frame(params: &Params, frame_index: u64) -> Self {
-        if frame_index < u64::from(params.bootstrap_frames) {
-            FrameLearning {
-                conditional: false,
-                w_new: params.bootstrap_weight,
-                posterior: false,
-            }
-        } else {
-            let conditional = params.learning == Learning::Conditional;
-            FrameLearning {
-                conditional,
-                w_new: params.w_init,
-                posterior: conditional && params.new_weight == NewWeight::Posterior,
-            }
-        }
-    }
-}
+pub use crate::layout::KNOWN;
+pub use crate::params::FrameLearning;
+use crate::params::{Criterion, Params};
 
 /// Eviction key: the occupied slot with the smallest key is evicted.
 pub fn evict_key(criterion: Criterion, w: f32) -> f32 {
@@ -104,9 +73,6 @@ pub fn learn_pixel(
         }
     }
 }
-
-/// Output value p(obstacle) of a known (masked) pixel.
-pub const KNOWN: f32 = -1.0;
 
 /// Clip of the calibration map's logit, off 0 and 1.
 pub const CALIB_CLIP: f32 = 1e-4;

@@ -1,16 +1,13 @@
 //! The CPU reference: the executable specification of every shader, in
 //! plain f32 Rust, readable first. GPU output is tested against it.
 //!
-//! Layouts match the GPU buffers exactly:
-//! - frames and prototypes are packed RGBA8 in a `u32` (R in the low byte);
-//!   a prototype's alpha byte is 255 when the slot is occupied, 0 when empty;
-//! - prototypes and weights are prototype-major: slot `i` of pixel `p` is at
-//!   `i * npix + p` (the device splits the slots in two halves and blocks
-//!   each by 32 pixels, `stream::model_index`; `Stream::model` and
-//!   `set_model` convert);
-//! - edge flags are one bit per pixel, pixel `p` at bit `p % 32` of word `p / 32`;
-//! - the classification aux byte holds the winner index (bits 0..4), the
-//!   active flag (bit 6) and "has a prototype" (bit 7).
+//! Layouts match the GPU buffers exactly (src/layout.rs): frames and
+//! prototypes packed RGBA8, models prototype-major (`Stream::model` and
+//! `set_model` convert from and to the device's blocked layout), edge flags
+//! one bit per pixel, pixel `p` at bit `p % 32` of word `p / 32`.
+//!
+//! Runtime code never calls into this module; tests and the reference
+//! example do.
 
 pub mod anneal;
 pub mod bnn;
@@ -19,14 +16,7 @@ pub mod learn;
 
 use crate::params::Params;
 
-/// Alpha byte of an occupied prototype slot.
-pub const OCCUPIED: u32 = 0xFF00_0000;
-/// Aux bit: the net has at least one prototype (the winner index is valid).
-pub const AUX_HAS: u8 = 0x80;
-/// Aux bit: the net is active (best activation ≥ θ_act).
-pub const AUX_ACTIVE: u8 = 0x40;
-/// Aux mask of the winner index.
-pub const AUX_INDEX: u8 = 0x1F;
+pub use crate::layout::{Model, AUX_ACTIVE, AUX_HAS, AUX_INDEX, OCCUPIED};
 
 /// Packs tightly packed RGB8 bytes into RGBA8 words (alpha 255).
 pub fn pack_rgb(rgb: &[u8]) -> Vec<u32> {
@@ -42,31 +32,6 @@ pub fn unpack(q: u32) -> [i32; 3] {
         (q >> 8 & 0xFF) as i32,
         (q >> 16 & 0xFF) as i32,
     ]
-}
-
-/// One pixel model: k prototypes and weights per pixel, prototype-major.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Model {
-    /// Number of pixels.
-    pub npix: usize,
-    /// Prototypes per pixel.
-    pub k: usize,
-    /// Packed RGBA8 prototypes, `k * npix`, alpha 0 = empty slot.
-    pub protos: Vec<u32>,
-    /// Weights w_i = p(b | v_i), `k * npix`.
-    pub weights: Vec<f32>,
-}
-
-impl Model {
-    /// An empty model: every slot free, every weight 0.
-    pub fn empty(npix: usize, k: usize) -> Self {
-        Model {
-            npix,
-            k,
-            protos: vec![0; npix * k],
-            weights: vec![0.0; npix * k],
-        }
-    }
 }
 
 /// The whole pipeline on the CPU: edges, classification, annealing,

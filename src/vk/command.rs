@@ -10,7 +10,7 @@ type S = vk::PipelineStageFlags2;
 type A = vk::AccessFlags2;
 
 /// A global memory dependency between two stage/access pairs.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Hazard {
     pub src_stage: S,
     pub src_access: A,
@@ -30,42 +30,6 @@ pub const PREVIOUS_FRAME: Hazard = Hazard {
             | A::TRANSFER_READ.as_raw()
             | A::TRANSFER_WRITE.as_raw(),
     ),
-};
-
-/// Upload copies and the mask, edge-bit and replacement-count fills before
-/// the shaders read them or atomically update the count.
-pub const UPLOAD_TO_COMPUTE: Hazard = Hazard {
-    src_stage: S::from_raw(S::COPY.as_raw() | S::CLEAR.as_raw()),
-    src_access: A::TRANSFER_WRITE,
-    dst_stage: S::COMPUTE_SHADER,
-    dst_access: A::from_raw(A::SHADER_STORAGE_READ.as_raw() | A::SHADER_STORAGE_WRITE.as_raw()),
-};
-
-/// One compute pass's writes before the next pass reads them (its
-/// overwrite of buffers the earlier pass read is covered by the execution
-/// dependency).
-pub const COMPUTE_TO_COMPUTE: Hazard = Hazard {
-    src_stage: S::COMPUTE_SHADER,
-    src_access: A::SHADER_STORAGE_WRITE,
-    dst_stage: S::COMPUTE_SHADER,
-    dst_access: A::from_raw(A::SHADER_STORAGE_READ.as_raw() | A::SHADER_STORAGE_WRITE.as_raw()),
-};
-
-/// Shader writes of the output straight into the mapped readback buffer
-/// (a CPU device's direct frames) before the host reads it.
-pub const COMPUTE_TO_HOST: Hazard = Hazard {
-    src_stage: S::COMPUTE_SHADER,
-    src_access: A::SHADER_STORAGE_WRITE,
-    dst_stage: S::HOST,
-    dst_access: A::HOST_READ,
-};
-
-/// Shader writes (the output p(obstacle)) before the readback copy.
-pub const COMPUTE_TO_COPY: Hazard = Hazard {
-    src_stage: S::COMPUTE_SHADER,
-    src_access: A::SHADER_STORAGE_WRITE,
-    dst_stage: S::COPY,
-    dst_access: A::TRANSFER_READ,
 };
 
 /// Earlier shader and transfer writes before a one-off copy or fill (model

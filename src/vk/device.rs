@@ -50,8 +50,6 @@ pub(crate) struct Caps {
     pub subgroup_shuffle: bool,
     /// Synchronization2 from core 1.3 (true) or VK_KHR_synchronization2.
     pub core_sync2: bool,
-    /// `shaderInt64`: the shaders' INT64 variants (64-bit stores) can run.
-    pub shader_int64: bool,
 }
 
 fn type_rank(t: vk::PhysicalDeviceType) -> u32 {
@@ -110,7 +108,6 @@ pub(crate) fn caps(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usiz
     }
     // SAFETY: as above.
     unsafe { instance.get_physical_device_features2(pd, &mut feats2) };
-    let shader_int64 = feats2.features.shader_int64 == vk::TRUE;
     // SAFETY: valid physical device.
     let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
     // SAFETY: valid physical device.
@@ -197,7 +194,6 @@ pub(crate) fn caps(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usiz
         timestamp_bits,
         subgroup_shuffle,
         core_sync2,
-        shader_int64,
     }
 }
 
@@ -268,11 +264,8 @@ pub(crate) fn create(
     let mut f13 = vk::PhysicalDeviceVulkan13Features::default().synchronization2(true);
     let mut fsync2 = vk::PhysicalDeviceSynchronization2Features::default().synchronization2(true);
     let mut exts = Vec::new();
-    // Optional: the INT64 shader variants need it (src/vk/pipeline.rs).
-    let core = vk::PhysicalDeviceFeatures::default().shader_int64(caps.shader_int64);
     let mut info = vk::DeviceCreateInfo::default()
         .queue_create_infos(&queues)
-        .enabled_features(&core)
         .push_next(&mut f12);
     if caps.core_sync2 {
         info = info.push_next(&mut f13);

@@ -70,9 +70,9 @@ pub struct InstanceConfig {
 
 /// The Vulkan entry, instance and (with validation) the debug messenger.
 pub struct Instance {
-    pub entry: ash::Entry,
+    /// Keeps the loader loaded for as long as the instance lives.
+    _entry: ash::Entry,
     pub instance: ash::Instance,
-    pub api_version: u32,
     debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     pub messages: Arc<Messages>,
     /// False for a caller's instance, which riskseg never destroys.
@@ -169,9 +169,8 @@ impl Instance {
             None
         };
         Ok(Instance {
-            entry,
+            _entry: entry,
             instance,
-            api_version,
             debug,
             messages,
             owned: true,
@@ -196,9 +195,8 @@ impl Instance {
         // SAFETY: as above.
         let instance = unsafe { ash::Instance::load(entry.static_fn(), instance) };
         Ok(Instance {
-            entry,
+            _entry: entry,
             instance,
-            api_version: vk::API_VERSION_1_2,
             debug: None,
             messages: Arc::new(Messages::default()),
             owned: false,

@@ -1,11 +1,8 @@
 //! The Vulkan layer: instance and debug messenger, device selection and
-//! creation, buffers, pipelines, command recording and barriers, and a CPU
-//! device's worker threads and the spinners that keep its CPUs awake.
+//! creation, buffers, pipelines, command recording and barriers.
 
-pub mod command;
-pub mod device;
-pub mod instance;
-pub mod memory;
-pub mod pipeline;
-pub mod spin;
-pub mod workers;
+pub(crate) mod command;
+pub(crate) mod device;
+pub(crate) mod instance;
+pub(crate) mod memory;
+pub(crate) mod pipeline;

@@ -1,7 +1,7 @@
-#version 460
-// Stage 3 for CPU devices (lavapipe): up to STEPS annealing steps per
-// dispatch, each invocation alone on a tile of TILE_W x pc.tile_rows pixels,
-// streamed row by row. Twin: src/reference/anneal.rs.
+// The tiles path of anneal.comp (CPU devices such as lavapipe): up to
+// STEPS annealing steps per dispatch, each invocation alone on a tile of
+// TILE_W x pc.tile_rows pixels, streamed row by row. Twin:
+// src/reference/anneal.rs.
 //
 // The invocation walks down the tile's block (the tile and a STEPS-pixel
 // apron on every side) one row at a time. Loading block row r completes
@@ -24,47 +24,26 @@
 // would do) keep the unrolled body at a third of the 12 rows that mod-3
 // state slots would need: the kernel is bound by fetching its own
 // instructions as much as by arithmetic.
-//
-// Variants: INT64 (build.rs): the output stores as 64-bit pairs, and with
-// PAIRS two quads to a store.
-#extension GL_EXT_control_flow_attributes : require
-#define QUAD // dst as vec4[] (the WIDE stores); scalar stores address one component
-#include "common.glsl"
 
-// WIDE (the image width a multiple of 4): block rows start on a multiple of
-// 4 pixels, so the loads and stores go four pixels per instruction through
-// the four-texel views; each group of four columns is wholly inside or
-// outside the image.
-layout(constant_id = 1) const bool WIDE = false;
-// PAIRS (WIDE and the width a multiple of 8; INT64 only): every tile row
-// starts on a multiple of 8 pixels, so each two output quads go out as one
-// 32-byte u64vec4 store. On lavapipe 22.3 a store is a loop over the lanes
-// whatever its width, so this halves the store loops: with 16-column
-// tiles, annealing / classification −7 to −9 % at 320x240 and −13 to −16 %
-// at 1920x1080 against 20-column tiles stored a quad at a time
-// (docs/performance.md).
-layout(constant_id = 2) const bool PAIRS = false;
+// WIDE (the image width a multiple of 4, src/kernels.rs): block rows start
+// on a multiple of 4 pixels, so the loads and stores go four pixels per
+// instruction through the four-texel views; each group of four columns is
+// wholly inside or outside the image.
 
 #define STEPS 4
-// 16 columns (a 24-column block), two pairs of quads a row. With one store
-// a quad, 20 columns had been 8 % faster at 1920x1080 than 16 and 24 slower
-// at the smaller sizes; 24 with pairs was 7 % slower (docs/performance.md).
+// 16 columns (a 24-column block).
 #define TILE_W 16
 const int BW = TILE_W + 2 * STEPS; // block width (at most 32: one word of flags)
-#if STEPS != 4 || (TILE_W % 8) != 0
-#error "the slot arithmetic below assumes 4 steps; the PAIRS stores, 8-column groups"
+#if STEPS != 4 || (TILE_W % 4) != 0
+#error "the slot arithmetic below assumes 4 steps, and 4-column groups"
 #endif
 
-#ifdef INT64
-// The output as 32-byte pairs of quads (PAIRS).
-layout(std430, set = 0, binding = 6) buffer Dst64x4 { u64vec4 dst64x4[]; };
-#endif
 
-void main() {
+void anneal_tiles() {
     uint g = pixel_index();
     uint tiles_x = (pc.width + uint(TILE_W) - 1u) / uint(TILE_W);
     // The tile height, a multiple of 4 (the row loop's unroll), is chosen
-    // per frame size on the host (src/vk/pipeline.rs `tile_rows`).
+    // per frame size on the host (src/kernels.rs `tile_rows`).
     int tile_h = int(pc.tile_rows);
     int rows = tile_h + 2 * STEPS;
     uint tiles_y = (pc.height + pc.tile_rows - 1u) / pc.tile_rows;
@@ -139,22 +118,6 @@ void main() {
         }
     }
 
-// The output row's quads in pairs: pair (q, q + 1) starts at block column
-// 4q, image column TILE_W·tile + 4(q − 1), a multiple of 8; with the width
-// a multiple of 8 its quad index is even, and both quads are in the image
-// or neither is.
-#ifdef INT64
-#define STORE_PAIRS                                                            \
-    [[unroll]] for (int q = STEPS / 4; q < (STEPS + TILE_W) / 4; q += 2) {     \
-        if (((ins >> uint(4 * q)) & 1u) != 0u) {                               \
-            dst64x4[(uint((yo * w + x0) >> 2) + uint(q)) >> 1] = u64vec4(      \
-                pairs(vec4(o[4 * q], o[4 * q + 1], o[4 * q + 2], o[4 * q + 3])), \
-                pairs(vec4(o[4 * q + 4], o[4 * q + 5], o[4 * q + 6], o[4 * q + 7]))); \
-        }                                                                      \
-    }
-#else
-#define STORE_PAIRS // never specialized without INT64 (src/vk/pipeline.rs)
-#endif
 
 // Block row R0 + K, with B = its slot, row mod 4 (a literal, so every
 // index below is constant).
@@ -185,7 +148,7 @@ void main() {
         if (WIDE) {                                                            \
             [[unroll]] for (int q = 0; q < BW / 4; ++q) {                      \
                 bool in4 = ((inside[B] >> uint(4 * q)) & 1u) != 0u;            \
-                int i4 = clamp((first >> 2) + q, 0, int(pc.npix >> 2) - 1);    \
+                int i4 = clamp((first >> 2) + q, 0, int(quads()) - 1);         \
                 vec4 a4 = imageLoad(src4_t, i4);                               \
                 vec4 s4 = imageLoad(stat4_t, i4);                              \
                 a4 = in4 ? a4 : vec4(0.0);                                     \
@@ -258,13 +221,11 @@ void main() {
             int yo = y - STEPS;                                                \
             if (r >= 2 * STEPS && yo >= 0 && yo < h) {                         \
                 uint ins = cols_in;                                            \
-                if (WIDE && PAIRS) {                                           \
-                    STORE_PAIRS                                                \
-                } else if (WIDE) {                                             \
+                if (WIDE) {                                                    \
                     [[unroll]] for (int q = STEPS / 4; q < (STEPS + TILE_W) / 4; ++q) { \
                         if (((ins >> uint(4 * q)) & 1u) != 0u) {               \
-                            store_dst4(uint((yo * w + x0) >> 2) + uint(q),     \
-                                vec4(o[4 * q], o[4 * q + 1], o[4 * q + 2], o[4 * q + 3])); \
+                            dst4[uint((yo * w + x0) >> 2) + uint(q)] =         \
+                                vec4(o[4 * q], o[4 * q + 1], o[4 * q + 2], o[4 * q + 3]); \
                         }                                                      \
                     }                                                          \
                 } else {                                                       \

@@ -1,7 +1,8 @@
-// Stage 3: `pc.steps` damped-Jacobi annealing steps in one dispatch
-// (temporal blocking), src -> dst. Twin: src/reference/anneal.rs. Included
-// by anneal.comp (USE_SUBGROUP: left and right neighbors from subgroup
-// shuffles) and anneal_portable.comp (shared memory only).
+// The rows path of anneal.comp (GPUs): `pc.steps` damped-Jacobi annealing
+// steps in one dispatch (temporal blocking), src -> dst. Twin:
+// src/reference/anneal.rs. With USE_SUBGROUP left and right neighbors come
+// from subgroup shuffles where the neighbor lane is in the subgroup, else
+// (and in the portable build) through shared memory.
 //
 // A workgroup is one row of WG invocations; invocation `lane` owns image
 // column x0 - HALO + lane and the R = ROWS + 2 HALO rows y0 - HALO .. of
@@ -13,10 +14,6 @@
 // one pixel per step: after n steps the cells at least n from the border
 // are exact; with n <= HALO that includes the core (ROWS rows by
 // WG - 2 HALO columns), the only cells written out.
-#include "common.glsl"
-
-layout(constant_id = 1) const uint ROWS = 16u;
-layout(constant_id = 2) const uint HALO = 4u;
 const uint R = ROWS + 2u * HALO;
 const uint WG = gl_WorkGroupSize.x;
 
@@ -49,7 +46,7 @@ uint coupling(uint x, uint y, uint p) {
     return c;
 }
 
-void main() {
+void anneal_rows() {
     uint lane = gl_LocalInvocationID.x;
     int x = int(gl_WorkGroupID.x * (WG - 2u * HALO) + lane) - int(HALO);
     int y0 = int(gl_WorkGroupID.y * ROWS) - int(HALO);
@@ -153,7 +150,8 @@ void main() {
         for (uint r = HALO; r < HALO + ROWS; ++r) {
             int y = y0 + int(r);
             if (y < int(pc.height)) {
-                dst[uint(y) * pc.width + uint(x)] = s[r];
+                uint p = uint(y) * pc.width + uint(x);
+                dst4[p >> 2][p & 3u] = s[r];
             }
         }
     }

@@ -1,10 +1,9 @@
 #version 460
-// Stage 4, second part on a GPU (pixel count a multiple of 4): the quads
-// learn4.comp listed, learned whole here (glsl/replace.glsl), one
-// invocation per listed quad at a time. Twin: src/reference/learn.rs
-// `learn_pixel`. On a CPU device learn4.comp does this part itself.
+// Stage 4, second part on a GPU: the quads learn.comp listed, learned
+// whole here (glsl/replace.glsl), one invocation per listed quad at a
+// time. Twin: src/reference/learn.rs `learn_pixel`. On a CPU device
+// learn.comp does this part itself.
 #extension GL_EXT_control_flow_attributes : require
-#define QUAD
 #include "common.glsl"
 #include "replace.glsl"
 

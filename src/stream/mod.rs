@@ -1,0 +1,765 @@
+//! One camera stream: its persistent per-pixel buffers on the device
+//! (src/stream/resources.rs), the frame ring (ring.rs), its plans
+//! (src/plan.rs) and their recording (record.rs), and host pixel packing
+//! (pack.rs).
+//!
+//! Per frame nothing is allocated, no descriptor is written and no pipeline
+//! is made: the next slot's command buffer is re-recorded from the stream's
+//! frame plan (its push constants change with the frame index) and
+//! submitted.
+
+mod pack;
+mod record;
+mod resources;
+mod ring;
+
+use std::sync::Arc;
+
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+pub use pack::{pack_rgba_row, FrameInput, PixelFormat};
+
+use crate::context::Context;
+use crate::error::{Error, Result};
+use crate::kernels::Buf;
+use crate::layout::{self, Model};
+use crate::params::{FrameLearning, Params};
+use crate::plan::{final_route, replace_lists, Geometry, Io, Plan, PlanSpec};
+use crate::profile::tile_rows;
+use crate::vk::memory::Buffer;
+use record::FrameArgs;
+use resources::{Slot, TEXEL_VIEWS};
+
+/// The four stages, for [`Stream::run_stages`] (tests).
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Scharr-weighted Sobel and edge flags (glsl/edges.comp).
+    Edges,
+    /// BNN classification (glsl/classify.comp).
+    Classify,
+    /// k_max annealing steps (glsl/anneal.comp).
+    Anneal,
+    /// Conditional or traditional learning (glsl/learn.comp, with
+    /// glsl/replace.comp on a GPU).
+    Learn,
+}
+
+/// Per-stage GPU time of one frame, in milliseconds, from timestamps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Timings {
+    /// The upload copies and the fills before the shaders (mask, edge bits
+    /// where the width is not a multiple of 4, replacement count).
+    pub upload_ms: f64,
+    /// Edges.
+    pub edges_ms: f64,
+    /// BNN classification.
+    pub classify_ms: f64,
+    /// All annealing steps.
+    pub anneal_ms: f64,
+    /// Learning.
+    pub learn_ms: f64,
+    /// Readback copy of p(obstacle).
+    pub readback_ms: f64,
+    /// From the first to the last timestamp.
+    pub total_ms: f64,
+}
+
+
+/// What [`Stream::wait_output`] returns besides the map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameOutput {
+    /// 0-based frame number in the stream (the frame counter when submitted).
+    pub sequence: u64,
+    /// The capture timestamp given in [`FrameInput::timestamp_ns`].
+    pub timestamp_ns: u64,
+    /// Per-stage GPU times, where the device has timestamps.
+    pub timings: Option<Timings>,
+}
+
+/// One camera: frame size, parameters, and the per-pixel model on the
+/// device.
+pub struct Stream {
+    ctx: Arc<Context>,
+    width: u32,
+    height: u32,
+    params: Params,
+    geometry: Geometry,
+    bufs: Vec<Buffer>,
+    /// Read-only texel views of the buffers, in `TEXEL_VIEWS` order.
+    views: [vk::BufferView; TEXEL_VIEWS.len()],
+    desc_pool: vk::DescriptorPool,
+    /// The frames in flight, used in turn: submitted frames are
+    /// `slots[head]`, `slots[head + 1]`, … (`count` of them, mod
+    /// `FRAMES_IN_FLIGHT`), the next one goes to [`Stream::next_slot`].
+    slots: Vec<Slot>,
+    head: usize,
+    count: usize,
+    frame_index: u64,
+    /// Whether frames record GPU timestamps ([`Stream::set_timings`]).
+    timings: bool,
+    /// Frames go straight into host-visible device buffers and the output
+    /// straight into the mapped readback buffer (the profile's
+    /// `direct_frames`, a CPU device); otherwise through staging copies.
+    direct: bool,
+    /// The plans, built once: a frame of this stream's own (direct or
+    /// staged), a frame recorded into a caller's command buffer, and the
+    /// flush of a deferred weight update.
+    frame_plan: Plan,
+    external_plan: Plan,
+    flush_plan: Plan,
+    /// The weight update of the last frame, not yet applied: learning
+    /// leaves it to the next frame's classification, which reads the model
+    /// anyway (glsl/classify.comp `FLAG_PENDING`), so the model is read
+    /// once per frame instead of twice. Its p(b) stays in the final state
+    /// buffer and its winners and skip marks in `aux` until then;
+    /// [`Stream::model`] and `run_stages` apply it first, `set_model` and
+    /// `clear_model` drop it.
+    deferred: Option<FrameLearning>,
+    /// `deferred` before the last prepared frame ([`Stream::unprepare`]).
+    deferred_before: Option<FrameLearning>,
+}
+
+/// Frames a stream may have in flight ([`Stream::submit`]): the host
+/// converts and writes frame t + 1 and reads frame t − 1 while the device
+/// runs frame t, and the queue goes from one frame to the next without
+/// waiting for the host.
+pub const FRAMES_IN_FLIGHT: usize = 2;
+
+impl Stream {
+    pub(crate) fn new(
+        ctx: Arc<Context>,
+        width: u32,
+        height: u32,
+        params: Params,
+    ) -> Result<Stream> {
+        params.validate()?;
+        let bad = |reason: String| Error::InvalidFrameSize {
+            width,
+            height,
+            reason,
+        };
+        if width == 0 || height == 0 {
+            return Err(bad("width and height must be at least 1".into()));
+        }
+        let npix = u64::from(width) * u64::from(height);
+        let k = u64::from(params.k);
+        let range = u64::from(ctx.limits.max_storage_buffer_range);
+        // Pixel count first: below 2^31 pixels no byte count can overflow.
+        if npix > u64::from(u32::MAX / 2) {
+            return Err(bad(format!(
+                "{npix} pixels exceed the 2^31 the shaders index"
+            )));
+        }
+        let largest = Buf::Weights.bytes(npix, k, 1);
+        if largest > range {
+            return Err(bad(format!(
+                "the {k} prototype weights take {largest} bytes, over the device's \
+                 maxStorageBufferRange of {range}"
+            )));
+        }
+        let texels = u64::from(ctx.limits.max_texel_buffer_elements);
+        let model_texels = k * npix.next_multiple_of(32);
+        if model_texels > texels {
+            return Err(bad(format!(
+                "the {k} prototypes per pixel take {model_texels} texels, over the \
+                 device's maxTexelBufferElements of {texels}"
+            )));
+        }
+        let profile = ctx.profile;
+        let wg = u64::from(profile.workgroup);
+        let max_groups = u64::from(ctx.limits.max_compute_work_group_count[0])
+            * u64::from(ctx.limits.max_compute_work_group_count[1]);
+        if npix.div_ceil(wg) > max_groups {
+            return Err(bad("more pixels than one dispatch can cover".into()));
+        }
+        let limits = ctx.limits.max_compute_work_group_count;
+        let geometry = Geometry {
+            width,
+            height,
+            k: params.k,
+            k_max: params.k_max,
+            tile_rows: tile_rows(width, height, profile.anneal.workgroup(), profile.cpu_threads),
+            max_groups: limits,
+        };
+        let groups = profile.anneal.groups(width, height, geometry.tile_rows, limits);
+        if groups.iter().zip(&limits).any(|(g, max)| g > max) {
+            return Err(bad(format!(
+                "the annealing dispatch needs {groups:?} workgroups, over the device's \
+                 maxComputeWorkGroupCount of {limits:?}"
+            )));
+        }
+        let direct = profile.direct_frames;
+        let own_io = if direct { Io::Direct } else { Io::Staged };
+        let mut s = Stream {
+            ctx: ctx.clone(),
+            width,
+            height,
+            params,
+            geometry,
+            bufs: Vec::new(),
+            views: [vk::BufferView::null(); TEXEL_VIEWS.len()],
+            desc_pool: vk::DescriptorPool::null(),
+            slots: Vec::new(),
+            head: 0,
+            count: 0,
+            frame_index: 0,
+            timings: true,
+            direct,
+            frame_plan: Plan::build(&profile, &geometry, PlanSpec::frame(own_io)),
+            external_plan: Plan::build(&profile, &geometry, PlanSpec::frame(Io::External)),
+            flush_plan: Plan::flush(&profile, &geometry),
+            deferred: None,
+            deferred_before: None,
+        };
+        // On failure `s` drops and frees whatever was created.
+        s.create_resources(npix, k)?;
+        s.clear_model()?;
+        // No pixel is known until a frame says so (also for `run_stages`).
+        s.fill_buffer(Buf::Mask, 0)?;
+        Ok(s)
+    }
+
+    pub(crate) fn ctx_ref(&self) -> Arc<Context> {
+        self.ctx.clone()
+    }
+
+    /// Annealing dispatches per frame.
+    fn anneal_dispatches(&self) -> u32 {
+        if self.params.k_max == 0 {
+            0
+        } else {
+            self.ctx.profile.anneal.dispatches(self.params.k_max)
+        }
+    }
+
+    /// Replacement lists, one per learn workgroup where learning walks the
+    /// frame (a CPU device), else one.
+    fn replace_lists(&self) -> u32 {
+        replace_lists(&self.ctx.profile, &self.geometry)
+    }
+
+    /// Frames submitted and not yet waited for (at most
+    /// [`FRAMES_IN_FLIGHT`]).
+    pub fn frames_in_flight(&self) -> usize {
+        self.count
+    }
+
+    /// Undoes [`Stream::prepare`] when its submission never happened.
+    pub(crate) fn unprepare(&mut self) {
+        self.frame_index = self.slots[self.next_slot()].pending.0;
+        self.deferred = self.deferred_before;
+    }
+
+    /// Whether [`Stream::process`], [`Stream::submit`] and batches record
+    /// GPU timestamps and return per-stage [`Timings`] (on by default, where
+    /// the device has timestamps). Off, a frame returns no timings and
+    /// saves the timestamp writes: on lavapipe each is a synchronization
+    /// point, about 0.3 ms per frame for the seven (docs/performance.md).
+    /// Takes effect from the next frame submitted.
+    pub fn set_timings(&mut self, enabled: bool) {
+        self.timings = enabled;
+    }
+
+    /// See [`Stream::set_timings`].
+    pub fn timings_enabled(&self) -> bool {
+        self.timings
+    }
+
+    /// Frame width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Frame height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The stream's parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// Frames processed since the model was created or last reset.
+    pub fn frame_index(&self) -> u64 {
+        self.frame_index
+    }
+
+    /// Sets the frame counter (it decides the bootstrap phase).
+    pub fn set_frame_index(&mut self, index: u64) {
+        self.frame_index = index;
+    }
+
+    fn npix(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+
+    /// Memory of this stream in bytes: (device buffers, host staging
+    /// buffers). The staging buffers are each frame in flight's: its
+    /// upload and readback buffers, and on a CPU device the frame and mask
+    /// buffers of the slots after the first (docs/algorithm.md §1).
+    pub fn memory_bytes(&self) -> (u64, u64) {
+        let dev = self.bufs.iter().map(|b| b.size).sum();
+        let host = self.slots.iter();
+        let host = host.map(|s| s.upload.size + s.readback.size + s.frame.size + s.mask.size);
+        (dev, host.sum())
+    }
+
+    /// Device bytes per pixel of the persistent and working buffers.
+    pub fn bytes_per_pixel(&self) -> f64 {
+        self.memory_bytes().0 as f64 / self.npix() as f64
+    }
+
+    /// Processes one frame of tightly packed RGB8 (`width·height·3` bytes)
+    /// and returns p(obstacle) per pixel, row-major.
+    pub fn process(&mut self, rgb: &[u8]) -> Result<(Vec<f32>, Option<Timings>)> {
+        let mut out = vec![0.0; self.npix()];
+        let t = self.process_into(rgb, &mut out)?;
+        Ok((out, t))
+    }
+
+    /// Like [`Stream::process`], writing p(obstacle) into `out`.
+    /// Refused with `Error::InFlight` while a submitted frame is in flight.
+    pub fn process_into(&mut self, rgb: &[u8], out: &mut [f32]) -> Result<Option<Timings>> {
+        self.check_output(out)?;
+        self.idle()?;
+        self.submit(rgb, 3 * self.width as usize, PixelFormat::Rgb8)?;
+        self.wait(out)
+    }
+
+    pub(crate) fn check_output(&self, out: &[f32]) -> Result<()> {
+        if out.len() != self.npix() {
+            return Err(Error::BufferLength {
+                what: "output",
+                expected: self.npix(),
+                got: out.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Starts a frame without waiting for it: converts and uploads `data`
+    /// (`height` rows of `stride_bytes`, pixels in `format`) and submits the
+    /// whole pipeline. Collect the result with [`Stream::wait`]; up to
+    /// [`FRAMES_IN_FLIGHT`] frames may be in flight per stream, and waits
+    /// return them in submission order.
+    pub fn submit(&mut self, data: &[u8], stride_bytes: usize, format: PixelFormat) -> Result<()> {
+        self.submit_input(&FrameInput {
+            data,
+            stride: stride_bytes,
+            format,
+            known: None,
+            timestamp_ns: 0,
+        })
+    }
+
+    /// [`Stream::submit`] with every option of [`FrameInput`].
+    pub fn submit_input(&mut self, input: &FrameInput<'_>) -> Result<()> {
+        self.prepare(input)?;
+        self.submit_cmd().inspect_err(|_| self.unprepare())
+    }
+
+    /// Validates and uploads `input` and records the frame, ready to submit.
+    pub(crate) fn prepare(&mut self, input: &FrameInput<'_>) -> Result<()> {
+        if self.count == FRAMES_IN_FLIGHT {
+            return Err(Error::InFlight);
+        }
+        let (w, h) = (self.width as usize, self.height as usize);
+        pack::check_input(input, w, h)?;
+        let slot = self.next_slot();
+        self.stage_frame(slot, input)?;
+        let direct = self.direct;
+        let args = FrameArgs {
+            slot,
+            io: if direct { Io::Direct } else { Io::Staged },
+            mode: FrameLearning::for_frame(&self.params, self.frame_index),
+            deferred: self.deferred,
+            mask: input.known.is_some(),
+            timestamps: self.timings,
+            input: (!direct).then_some((self.slots[slot].upload.buffer, 0)),
+            output: (!direct).then_some((self.slots[slot].readback.buffer, 0)),
+        };
+        self.rerecord(|s, cb| {
+            // SAFETY: `cb` is recording on this stream's device; the copies'
+            // buffers are the slot's own.
+            unsafe { s.record(cb, &s.frame_plan, &args) }
+        })?;
+        self.deferred_before = self.deferred;
+        self.deferred = Some(args.mode);
+        self.slots[slot].pending = (self.frame_index, input.timestamp_ns);
+        self.slots[slot].stamped = self.timings;
+        self.frame_index += 1;
+        Ok(())
+    }
+
+    /// Waits for the oldest frame in flight and writes its p(obstacle) into `out`
+    /// (row-major, `width·height`; [`KNOWN`] at known pixels); returns its
+    /// per-stage GPU times.
+    pub fn wait(&mut self, out: &mut [f32]) -> Result<Option<Timings>> {
+        Ok(self.wait_output(out)?.timings)
+    }
+
+    /// [`Stream::wait`], also returning the frame's sequence number and the
+    /// capture timestamp given with it.
+    pub fn wait_output(&mut self, out: &mut [f32]) -> Result<FrameOutput> {
+        self.check_output(out)?;
+        if self.count == 0 {
+            return Err(Error::NothingInFlight);
+        }
+        let slot = self.wait_cmd()?;
+        self.finish_slot(slot, out)
+    }
+
+    /// Reads the output and timestamps of the frame [`Stream::prepare`]
+    /// recorded last, finished ([`crate::Engine::process_batch`]).
+    pub(crate) fn finish(&mut self, out: &mut [f32]) -> Result<FrameOutput> {
+        self.finish_slot(self.next_slot(), out)
+    }
+
+    /// Reads slot `slot`'s finished frame: output and timestamps.
+    fn finish_slot(&mut self, slot: usize, out: &mut [f32]) -> Result<FrameOutput> {
+        let s = &self.slots[slot];
+        let bytes = s.readback.mapped().ok_or_else(unmapped)?;
+        for (o, b) in out.iter_mut().zip(bytes.chunks_exact(4)) {
+            *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        Ok(FrameOutput {
+            sequence: s.pending.0,
+            timestamp_ns: s.pending.1,
+            timings: if s.stamped {
+                self.read_timestamps(slot)?
+            } else {
+                None
+            },
+        })
+    }
+    /// Writes `input` into the slot's host-visible buffers: for direct
+    /// frames into the frame and mask buffers themselves (the slot's own,
+    /// or for the first slot `Buf::Frame` and `Buf::Mask`), else into the
+    /// slot's upload buffer, frame then mask bits.
+    fn stage_frame(&mut self, slot: usize, input: &FrameInput<'_>) -> Result<()> {
+        let (w, n) = (self.width as usize, self.npix());
+        let direct = self.direct;
+        let (frame, mask) = if self.slots[slot].owns_frame() {
+            let s = &mut self.slots[slot];
+            let frame = s.frame.mapped_mut().ok_or_else(unmapped)?;
+            let mask = s.mask.mapped_mut().ok_or_else(unmapped)?;
+            (&mut frame[..4 * n], mask)
+        } else if direct {
+            let (head, tail) = self.bufs.split_at_mut(Buf::Mask as usize);
+            let frame = head[Buf::Frame as usize]
+                .mapped_mut()
+                .ok_or_else(unmapped)?;
+            let mask = tail[0].mapped_mut().ok_or_else(unmapped)?;
+            (&mut frame[..4 * n], mask)
+        } else {
+            self.slots[slot]
+                .upload
+                .mapped_mut()
+                .ok_or_else(unmapped)?
+                .split_at_mut(4 * n)
+        };
+        // The copy path clears the mask with a fill on the device.
+        pack::pack_frame(input, w, frame, mask, direct);
+        Ok(())
+    }
+
+
+    /// Records one frame into the caller's command buffer, on an engine
+    /// made with [`crate::Engine::from_external`] (or any engine).
+    ///
+    /// Reads the frame as packed RGBA8 (one `u32` per pixel, R in the low
+    /// byte), `width·height·4` bytes at `input_offset` of `input`; writes
+    /// p(obstacle) as `f32`, `width·height·4` bytes at `output_offset` of
+    /// `output`. Both buffers need TRANSFER usage (SRC for input, DST for
+    /// output).
+    ///
+    /// Barrier contract: before this frame, the caller's writes to `input`
+    /// must be available to `COPY` / `TRANSFER_READ` (a barrier from the
+    /// writing stage to `VK_PIPELINE_STAGE_2_COPY_BIT`,
+    /// `VK_ACCESS_2_TRANSFER_READ_BIT`). The last access to `output` is a
+    /// copy (`COPY` / `TRANSFER_WRITE`): the caller places a barrier from it
+    /// before reading `output`. riskseg's first command is a barrier that
+    /// orders it after its own earlier frames in the same queue. The frame
+    /// counter advances when this returns.
+    ///
+    /// # Safety
+    /// `cb` must be a primary command buffer in the recording state on this
+    /// engine's device and outside a render pass; the buffers must be valid
+    /// and large enough; the stream's buffers must not be in use by another
+    /// submission that is not ordered before this one. On a CPU device,
+    /// where [`Stream::submit`] writes the frame into the stream's own
+    /// buffer from the host (direct frames), the work recorded here must
+    /// have completed before this stream submits a frame of its own. The
+    /// recorded frame leaves its weight update to the next frame (the quad
+    /// path, [`Stream`]'s `deferred`), so it must also have completed before
+    /// the model is read ([`Stream::model`], a model file's save), which
+    /// applies that update.
+    pub unsafe fn record_into(
+        &mut self,
+        cb: vk::CommandBuffer,
+        input: vk::Buffer,
+        input_offset: u64,
+        output: vk::Buffer,
+        output_offset: u64,
+    ) -> Result<()> {
+        self.idle()?;
+        let args = FrameArgs {
+            slot: self.next_slot(),
+            io: Io::External,
+            mode: FrameLearning::for_frame(&self.params, self.frame_index),
+            deferred: self.deferred,
+            mask: false,
+            timestamps: false,
+            input: Some((input, input_offset)),
+            output: Some((output, output_offset)),
+        };
+        // SAFETY: forwarded from the caller.
+        unsafe { self.record(cb, &self.external_plan, &args) }?;
+        self.deferred = Some(args.mode);
+        self.frame_index += 1;
+        Ok(())
+    }
+
+    /// Runs some stages on whatever the buffers hold (for stage tests):
+    /// `Stage::Learn` learns in the mode of the current frame index and
+    /// applies its weight update at once; no upload or readback happens,
+    /// and the frame counter does not move.
+    #[doc(hidden)]
+    pub fn run_stages(&mut self, stages: &[Stage]) -> Result<Option<Timings>> {
+        self.idle()?;
+        self.apply_deferred()?;
+        let slot = self.next_slot();
+        let spec = PlanSpec {
+            io: Io::None,
+            edges: stages.contains(&Stage::Edges),
+            classify: stages.contains(&Stage::Classify),
+            anneal: stages.contains(&Stage::Anneal),
+            learn: stages.contains(&Stage::Learn),
+            learn_now: true,
+        };
+        let plan = Plan::build(&self.ctx.profile, &self.geometry, spec);
+        let args = FrameArgs {
+            slot,
+            io: Io::None,
+            mode: FrameLearning::for_frame(&self.params, self.frame_index),
+            deferred: None,
+            mask: false,
+            timestamps: true,
+            input: None,
+            output: None,
+        };
+        self.rerecord(|s, cb| {
+            // SAFETY: `cb` is recording on this stream's device.
+            unsafe { s.record(cb, &plan, &args) }
+        })?;
+        self.submit_cmd()?;
+        self.wait_cmd()?;
+        self.read_timestamps(slot)
+    }
+
+    /// The buffer holding the final p(b) after annealing.
+    #[doc(hidden)]
+    pub fn final_state(&self) -> Buf {
+        final_route(self.anneal_dispatches()).1
+    }
+
+    /// The buffer learning writes p(obstacle) into (the state buffer that
+    /// annealing no longer needs) when it does not write a readback buffer.
+    #[doc(hidden)]
+    pub fn output_buffer(&self) -> Buf {
+        final_route(self.anneal_dispatches()).2
+    }
+
+    /// Applies the last frame's deferred weight update now, in a submission
+    /// of its own (before the model is read or stages run alone).
+    fn apply_deferred(&mut self) -> Result<()> {
+        let Some(mode) = self.deferred else {
+            return Ok(());
+        };
+        self.idle()?;
+        let args = FrameArgs {
+            slot: self.next_slot(),
+            io: Io::None,
+            mode,
+            deferred: Some(mode),
+            mask: false,
+            timestamps: false,
+            input: None,
+            output: None,
+        };
+        self.rerecord(|s, cb| {
+            // SAFETY: `cb` is recording on this stream's device.
+            unsafe { s.record(cb, &s.flush_plan, &args) }
+        })?;
+        self.submit_cmd()?;
+        self.wait_cmd()?;
+        self.deferred = None;
+        Ok(())
+    }
+
+    /// Fills a device buffer with a repeated 32-bit pattern (tests poison
+    /// outputs with 0xFFFF_FFFF, a NaN, before a dispatch).
+    #[doc(hidden)]
+    pub fn fill_buffer(&mut self, b: Buf, pattern: u32) -> Result<()> {
+        let dst = self.bufs[b as usize].buffer;
+        self.one_off(|d, cb| {
+            // SAFETY: recording command buffer, valid buffer.
+            unsafe { d.cmd_fill_buffer(cb, dst, 0, vk::WHOLE_SIZE, pattern) }
+        })
+    }
+
+    /// Copies `bytes` into the start of a device buffer (tests).
+    #[doc(hidden)]
+    pub fn write_buffer(&mut self, b: Buf, bytes: &[u8]) -> Result<()> {
+        let size = self.bufs[b as usize].size;
+        if bytes.len() as u64 > size {
+            return Err(Error::BufferLength {
+                what: "buffer contents",
+                expected: size as usize,
+                got: bytes.len(),
+            });
+        }
+        if bytes.is_empty() {
+            return Ok(());
+        }
+        let ctx = self.ctx.clone();
+        let mut staging = {
+            let mut alloc = ctx.allocator();
+            Buffer::new(
+                &ctx.device,
+                &mut alloc,
+                "upload staging",
+                bytes.len() as u64,
+                vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::CpuToGpu,
+            )?
+        };
+        if let Some(m) = staging.mapped_mut() {
+            m[..bytes.len()].copy_from_slice(bytes);
+        }
+        let (src, dst, n) = (
+            staging.buffer,
+            self.bufs[b as usize].buffer,
+            bytes.len() as u64,
+        );
+        let r = self.one_off(|d, cb| {
+            let region = [vk::BufferCopy::default().size(n)];
+            // SAFETY: recording command buffer, valid buffers.
+            unsafe { d.cmd_copy_buffer(cb, src, dst, &region) }
+        });
+        staging.destroy(&ctx.device, &mut ctx.allocator());
+        r
+    }
+
+    /// Reads a whole device buffer back (tests).
+    #[doc(hidden)]
+    pub fn read_buffer(&mut self, b: Buf) -> Result<Vec<u8>> {
+        let size = self.bufs[b as usize].size;
+        let ctx = self.ctx.clone();
+        let mut staging = {
+            let mut alloc = ctx.allocator();
+            Buffer::new(
+                &ctx.device,
+                &mut alloc,
+                "readback staging",
+                size,
+                vk::BufferUsageFlags::TRANSFER_DST,
+                MemoryLocation::GpuToCpu,
+            )?
+        };
+        let (src, dst) = (self.bufs[b as usize].buffer, staging.buffer);
+        let r = self.one_off(|d, cb| {
+            let region = [vk::BufferCopy::default().size(size)];
+            // SAFETY: recording command buffer, valid buffers.
+            unsafe { d.cmd_copy_buffer(cb, src, dst, &region) }
+        });
+        let out = r.map(|()| staging.mapped().map(<[u8]>::to_vec).unwrap_or_default());
+        staging.destroy(&ctx.device, &mut ctx.allocator());
+        out
+    }
+
+    /// Empties the model: every prototype slot free, every weight 0, frame
+    /// counter 0.
+    pub fn clear_model(&mut self) -> Result<()> {
+        self.fill_buffer(Buf::Protos, 0)?;
+        self.fill_buffer(Buf::Weights, 0)?;
+        self.fill_buffer(Buf::Slots, 0)?;
+        self.deferred = None;
+        self.frame_index = 0;
+        Ok(())
+    }
+
+    /// Reads the model (prototypes and weights) back from the GPU, in the
+    /// reference's layout (prototype-major over all pixels). The last
+    /// frame's weight update, which learning leaves to the next frame's
+    /// classification, is applied first (one submission), so the model is
+    /// the reference's after that frame.
+    pub fn model(&mut self) -> Result<Model> {
+        self.apply_deferred()?;
+        let (n, k) = (self.npix(), self.params.k as usize);
+        let protos = layout::from_device(&layout::words(&self.read_buffer(Buf::Protos)?), k, n);
+        let weights = layout::from_device(&layout::words(&self.read_buffer(Buf::Weights)?), k, n)
+            .into_iter()
+            .map(f32::from_bits)
+            .collect();
+        Ok(Model {
+            npix: n,
+            k,
+            protos,
+            weights,
+        })
+    }
+
+    /// Replaces the model on the GPU.
+    pub fn set_model(&mut self, model: &Model) -> Result<()> {
+        let (n, k) = (self.npix(), self.params.k as usize);
+        if model.npix != n
+            || model.k != k
+            || model.protos.len() != n * k
+            || model.weights.len() != n * k
+        {
+            return Err(Error::BufferLength {
+                what: "model",
+                expected: n * k,
+                got: model.protos.len().min(model.weights.len()),
+            });
+        }
+        let weights: Vec<u32> = model.weights.iter().map(|w| w.to_bits()).collect();
+        let p = layout::bytes(&layout::to_device(&model.protos, k, n));
+        let w = layout::bytes(&layout::to_device(&weights, k, n));
+        self.write_buffer(Buf::Protos, &p)?;
+        self.write_buffer(Buf::Weights, &w)?;
+        self.write_buffer(Buf::Slots, &layout::slots_in_use(model))?;
+        // The model is replaced whole: the last frame's update is moot.
+        self.deferred = None;
+        Ok(())
+    }
+}
+
+/// A host-visible buffer of the stream without a mapping.
+fn unmapped() -> Error {
+    Error::Vulkan {
+        call: "vkMapMemory",
+        result: vk::Result::ERROR_MEMORY_MAP_FAILED,
+    }
+}
+
+impl Drop for Stream {
+    fn drop(&mut self) {
+        self.destroy_resources();
+    }
+}
+
+impl std::fmt::Debug for Stream {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Stream")
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .field("frame_index", &self.frame_index)
+            .field("params", &self.params)
+            .finish_non_exhaustive()
+    }
+}
