@@ -22,7 +22,6 @@ pub mod bandwidth;
 pub mod capi;
 pub mod engine;
 pub mod error;
-pub mod eval;
 pub mod model_file;
 pub mod params;
 pub mod reference;

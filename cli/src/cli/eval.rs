@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use riskseg::eval::{self, Score, ScoreOptions};
+use crate::eval::{self, Score, ScoreOptions};
 use serde_json::json;
 
 use super::{CliError, CliResult};

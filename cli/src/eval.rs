@@ -163,8 +163,6 @@ pub fn read_gray(path: &Path) -> Result<GrayMap> {
 pub struct Dataset {
     /// The dataset folder.
     pub root: PathBuf,
-    /// Number of `input/in*` entries.
-    pub inputs: usize,
     /// First scored frame number (1-based, inclusive).
     pub first: u64,
     /// Last scored frame number (inclusive).
@@ -243,7 +241,6 @@ pub fn load_dataset(root: &Path) -> Result<Dataset> {
     };
     Ok(Dataset {
         root: root.to_path_buf(),
-        inputs,
         first,
         last,
         roi,

@@ -10,7 +10,7 @@ use std::sync::mpsc::{sync_channel, Receiver};
 use std::thread;
 use std::time::Instant;
 
-use riskseg::eval::{self, ScoreOptions};
+use crate::eval::{self, ScoreOptions};
 use riskseg::model_file::{self, ModelFile};
 use riskseg::{
     BatchItem, DeviceSelector, Engine, EngineConfig, FrameInput, Params, Stream, Timings,
@@ -25,9 +25,12 @@ use super::progress::Progress;
 use super::{CliError, CliResult};
 
 /// The sample that ships in the repository (CDnet 2014 baseline/highway,
-/// frames 401-600).
+/// frames 401-600), found from the source tree this was built from: cli/ is
+/// the command's crate, data/ lies at the repository root above it.
 pub fn sample_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    let cli = Path::new(env!("CARGO_MANIFEST_DIR"));
+    cli.parent()
+        .unwrap_or(cli)
         .join("data")
         .join("sample")
         .join("highway")

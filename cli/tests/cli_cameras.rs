@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use cli_support::*;
 
 fn hall() -> PathBuf {
-    repo().join("tests/fixtures/cameras/hall")
+    crate_dir().join("tests/fixtures/cameras/hall")
 }
 
 fn s(p: &Path) -> &str {

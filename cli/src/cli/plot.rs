@@ -3,8 +3,8 @@
 //! bins, the diagonal of perfect calibration, and the pixel count per bin
 //! (log scale) as bars along the bottom.
 
+use crate::eval::ReliabilityBin;
 use image::{Rgb, RgbImage};
-use riskseg::eval::ReliabilityBin;
 
 const SIZE: u32 = 560;
 const LEFT: i64 = 70;

@@ -46,8 +46,8 @@ impl From<riskseg::Error> for CliError {
     }
 }
 
-impl From<riskseg::eval::EvalError> for CliError {
-    fn from(e: riskseg::eval::EvalError) -> Self {
+impl From<crate::eval::EvalError> for CliError {
+    fn from(e: crate::eval::EvalError) -> Self {
         CliError(e.to_string())
     }
 }

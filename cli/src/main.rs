@@ -3,6 +3,7 @@
 //! Vulkan devices.
 
 mod cli;
+mod eval;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
