@@ -221,8 +221,7 @@ fn main() -> ExitCode {
     }
 }
 
-/// `--device`, `--no-subgroups`, `--no-int64`, `--anneal`, `--copy-frames`,
-/// `--no-pin-workers` and `--spin`, shared by `run` and `bench`.
+/// `--device` and `--no-subgroups`, shared by `run` and `bench`.
 #[derive(Args)]
 struct EngineArgs {
     /// Device index or part of its name (see `riskseg devices`).
@@ -231,24 +230,6 @@ struct EngineArgs {
     /// Never use subgroup operations (the portable annealing path).
     #[arg(long)]
     no_subgroups: bool,
-    /// Never use the 64-bit-store shader variants (same results).
-    #[arg(long)]
-    no_int64: bool,
-    /// Annealing kernel: auto (tiles on CPU devices, rows on GPUs), tiles or rows.
-    #[arg(long, value_enum, default_value_t = AnnealArg::Auto)]
-    anneal: AnnealArg,
-    /// On a CPU device, copy frames and outputs through staging buffers as
-    /// on a GPU (same results).
-    #[arg(long)]
-    copy_frames: bool,
-    /// On a CPU device, leave its worker threads where the OS schedules
-    /// them instead of one to each CPU (also RISKSEG_PIN_WORKERS=0).
-    #[arg(long)]
-    no_pin_workers: bool,
-    /// On a CPU device, keep the CPUs awake while frames are in flight with
-    /// one idle-priority spinner thread per CPU (also RISKSEG_SPIN=1).
-    #[arg(long)]
-    spin: bool,
 }
 
 impl From<EngineArgs> for cli::run::EngineOptions {
@@ -256,29 +237,6 @@ impl From<EngineArgs> for cli::run::EngineOptions {
         cli::run::EngineOptions {
             device: a.device,
             no_subgroups: a.no_subgroups,
-            no_int64: a.no_int64,
-            anneal: a.anneal.into(),
-            copy_frames: a.copy_frames,
-            no_pin_workers: a.no_pin_workers,
-            spin: a.spin,
-        }
-    }
-}
-
-/// `--anneal`.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum AnnealArg {
-    Auto,
-    Tiles,
-    Rows,
-}
-
-impl From<AnnealArg> for riskseg::AnnealChoice {
-    fn from(a: AnnealArg) -> Self {
-        match a {
-            AnnealArg::Auto => riskseg::AnnealChoice::Auto,
-            AnnealArg::Tiles => riskseg::AnnealChoice::Tiles,
-            AnnealArg::Rows => riskseg::AnnealChoice::Rows,
         }
     }
 }

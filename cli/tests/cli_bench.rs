@@ -62,11 +62,17 @@ fn synthetic_sizes_json_and_plot() {
     check_object(&rs[1], "40x24", 2, 1);
     assert_eq!(rs[0]["input"], "synthetic");
     assert_eq!(rs[0]["k"], 10);
-    // The guest's idle polling as the machine has it, on a CPU device
-    // (null on a GPU and off a haltpoll guest).
-    let cpu = rs[0]["device"].as_str().unwrap().starts_with("llvmpipe");
-    let want = riskseg::vk::workers::guest_halt_poll_ns().filter(|_| cpu);
-    assert_eq!(rs[0]["guest_halt_poll_ns"].as_u64(), want);
+    // Whether the annealing used subgroup operations, and nothing of the
+    // removed CPU-device knobs.
+    assert!(rs[0]["uses_subgroups"].is_boolean(), "{}", rs[0]);
+    for gone in [
+        "anneal_kernel",
+        "pinned_workers",
+        "spinners",
+        "guest_halt_poll_ns",
+    ] {
+        assert!(rs[0].get(gone).is_none(), "{gone} in {}", rs[0]);
+    }
     // No copy timed without --device-bandwidth.
     assert!(rs[0]["device_copy_gbps"].is_null());
     let img = decode(&plot).into_rgb8();
@@ -103,7 +109,6 @@ fn frames_of_a_folder_resized_and_several_streams() {
 
 #[test]
 fn text_table() {
-    // Through the staging copies a GPU uses (`--copy-frames`).
     let o = run(&[
         "bench",
         "--size",
@@ -112,12 +117,12 @@ fn text_table() {
         "2",
         "--warmup",
         "0",
-        "--copy-frames",
         "--device-bandwidth",
     ]);
     let (stdout, stderr) = texts(&o);
     assert!(o.status.success(), "{stderr}");
     assert!(stdout.contains("fps"), "{stdout}");
+    assert!(stdout.contains("subgroups), k=10"), "{stdout}");
     assert!(stdout.contains("device copy bandwidth: "), "{stdout}");
     assert!(stdout.contains("anneal"), "{stdout}");
     assert!(stdout.lines().any(|l| l.starts_with("24x16 ")), "{stdout}");
@@ -140,4 +145,22 @@ fn bad_arguments_are_errors() {
     assert_one_line_error(&o, &["/nonexistent/frames"]);
     let o = run(&["bench", "--size", "8x8", "--set", "k=0"]);
     assert_one_line_error(&o, &["k"]);
+}
+
+#[test]
+fn removed_engine_flags_are_rejected() {
+    for flag in [
+        &["--no-int64"][..],
+        &["--anneal", "tiles"],
+        &["--copy-frames"],
+        &["--no-pin-workers"],
+        &["--spin"],
+    ] {
+        for cmd in [&["bench", "--size", "8x8"][..], &["run", "--out", "unused"]] {
+            let o = run(&[cmd, flag].concat());
+            let (_, err) = texts(&o);
+            assert_eq!(o.status.code(), Some(2), "{cmd:?} {flag:?}: {err}");
+            assert!(err.contains("unexpected argument"), "{flag:?}: {err}");
+        }
+    }
 }

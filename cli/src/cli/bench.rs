@@ -174,11 +174,9 @@ pub struct SizeResult {
 pub struct Setup<'a> {
     pub device: &'a str,
     pub input: &'a str,
-    pub kernel: riskseg::AnnealKernel,
-    pub pinned_workers: usize,
-    pub spinners: usize,
-    /// The guest's idle polling on a CPU device (`vk::workers::guest_halt_poll_ns`).
-    pub guest_halt_poll_ns: Option<u64>,
+    /// `Engine::uses_subgroups`: whether the annealing uses subgroup
+    /// operations.
+    pub uses_subgroups: bool,
     /// With `--device-bandwidth`: the device's copy bandwidth, GB/s moved
     /// (`Engine::copy_bandwidth`).
     pub device_copy_gbps: Option<f64>,
@@ -207,10 +205,7 @@ impl SizeResult {
 
     /// The JSON object of this size.
     pub fn json(&self, setup: &Setup<'_>, params: &Params) -> serde_json::Value {
-        let kernel = setup.kernel;
         json!({
-            "anneal_kernel": kernel_name(kernel),
-            "anneal_steps_per_dispatch": kernel.steps(),
             "size": self.size(),
             "width": self.width,
             "height": self.height,
@@ -230,9 +225,7 @@ impl SizeResult {
             "k": params.k,
             "k_max": params.k_max,
             "device": setup.device,
-            "pinned_workers": setup.pinned_workers,
-            "spinners": setup.spinners,
-            "guest_halt_poll_ns": setup.guest_halt_poll_ns,
+            "uses_subgroups": setup.uses_subgroups,
             "device_copy_gbps": setup.device_copy_gbps,
             "input": setup.input,
         })
@@ -502,14 +495,6 @@ fn measure(
     })
 }
 
-/// "tiles" or "rows".
-fn kernel_name(k: riskseg::AnnealKernel) -> &'static str {
-    match k {
-        riskseg::AnnealKernel::Tiles => "tiles",
-        riskseg::AnnealKernel::Rows { .. } => "rows",
-    }
-}
-
 /// The text table.
 pub fn table(results: &[SizeResult]) -> String {
     let mut s = format!(
@@ -636,46 +621,21 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
         super::output::write_path_atomic(path, &bytes)?;
     }
     let input = source.label();
-    // Only a CPU device's workers wait on idle vCPUs.
-    let cpu_device = engine.device_info().device_type == "CPU";
-    let halt_poll = if cpu_device {
-        riskseg::vk::workers::guest_halt_poll_ns()
-    } else {
-        None
-    };
     if opts.json {
         let setup = Setup {
             device: &device,
             input: &input,
-            kernel: engine.anneal_kernel(),
-            pinned_workers: engine.pinned_workers(),
-            spinners: engine.spinners(),
-            guest_halt_poll_ns: halt_poll,
+            uses_subgroups: engine.uses_subgroups(),
             device_copy_gbps,
         };
         let all: Vec<serde_json::Value> = results.iter().map(|r| r.json(&setup, &params)).collect();
         println!("{}", serde_json::Value::Array(all));
     } else {
         println!(
-            "riskseg bench on {device} ({}subgroups, {}64-bit stores, {} annealing kernel{}{}{}), \
+            "riskseg bench on {device} ({}subgroups), \
              k={}, k_max={}, frames: {input}; GPU ms are per-frame medians, fps end to end (all \
              streams)",
             if engine.uses_subgroups() { "" } else { "no " },
-            if engine.uses_int64() { "" } else { "no " },
-            kernel_name(engine.anneal_kernel()),
-            match engine.pinned_workers() {
-                0 => String::new(),
-                1 => ", 1 worker pinned".to_string(),
-                n => format!(", {n} workers pinned"),
-            },
-            match engine.spinners() {
-                0 => String::new(),
-                n => format!(", {n} CPUs kept awake"),
-            },
-            match halt_poll {
-                None => String::new(),
-                Some(ns) => format!(", guest_halt_poll_ns {ns}"),
-            },
             params.k,
             params.k_max
         );

@@ -67,46 +67,32 @@ pub struct RunOptions {
     pub save_every: Option<u64>,
 }
 
-/// `--device N|NAME`.
 /// The engine choices `run` and `bench` share (`--device`,
-/// `--no-subgroups`, `--no-int64`, `--anneal`, `--copy-frames`).
+/// `--no-subgroups`).
 #[derive(Clone, Debug, Default)]
 pub struct EngineOptions {
     /// `N` or part of a device name.
     pub device: Option<String>,
     /// Never use subgroup operations.
     pub no_subgroups: bool,
-    /// Never use the 64-bit-store shader variants.
-    pub no_int64: bool,
-    /// Which annealing kernel.
-    pub anneal: riskseg::AnnealChoice,
-    /// Copy frames through staging buffers on a CPU device too.
-    pub copy_frames: bool,
-    /// Leave a CPU device's worker threads unpinned.
-    pub no_pin_workers: bool,
-    /// Keep a CPU device's CPUs awake with spinners.
-    pub spin: bool,
 }
 
 impl EngineOptions {
     /// The engine configuration, with validation (and synchronization
-    /// validation) on or off.
+    /// validation) on or off. By assignment on the default: no struct
+    /// literal, `EngineConfig` being (to become) `#[non_exhaustive]`.
+    #[allow(clippy::field_reassign_with_default)]
     pub fn config(&self, validation: bool) -> EngineConfig {
-        EngineConfig {
-            device: parse_device(self.device.as_deref()),
-            validation,
-            sync_validation: validation,
-            disable_subgroups: self.no_subgroups,
-            anneal: self.anneal,
-            disable_int64: self.no_int64,
-            copy_frames: self.copy_frames,
-            gpu_learning: false,
-            disable_worker_pinning: self.no_pin_workers,
-            spin: self.spin,
-        }
+        let mut c = EngineConfig::default();
+        c.device = parse_device(self.device.as_deref());
+        c.validation = validation;
+        c.sync_validation = validation;
+        c.disable_subgroups = self.no_subgroups;
+        c
     }
 }
 
+/// `--device N|NAME`.
 pub fn parse_device(s: Option<&str>) -> DeviceSelector {
     match s {
         None => DeviceSelector::Auto,
@@ -355,7 +341,6 @@ fn camera_summary(
             "subgroup_size": info.subgroup_size,
             "subgroup_ops": info.subgroup_ops,
             "uses_subgroups": engine.uses_subgroups(),
-            "uses_int64": engine.uses_int64(),
             "validation": engine.validation(),
         },
         "frame_size": {"width": cam.width, "height": cam.height},
