@@ -8,18 +8,18 @@
 #      and unpacks the validation layer into .gpu/root, found through
 #      VK_LAYER_PATH (RISKSEG_BIN=PATH takes that binary instead of both);
 #   2. checks every stage against the CPU reference on the GPU, with the
-#      validation layer (tests/stages.rs, tests/coherence.rs), both
-#      annealing kernels included, and the frame path's staging copies and
-#      frames in flight under synchronization validation (tests/io.rs),
-#      and the whole pipeline frame by frame against one reference step
-#      from the GPU's own model (tests/sequence.rs);
-#   3. times every size end to end and per stage (`riskseg bench --json`)
-#      with the rows kernel (the GPU default), with the device's own copy
-#      bandwidth (`--device-bandwidth`) and each stage's time over its
-#      floor at that bandwidth (scripts/perf_table.py's byte counts), and
-#      1920x1080 with the tiles kernel for comparison.
+#      validation layer (tests/stages.rs, tests/coherence.rs), the frame
+#      path's staging copies and frames in flight under synchronization
+#      validation (tests/io.rs), and the whole pipeline frame by frame
+#      against one reference step from the GPU's own model
+#      (tests/sequence.rs);
+#   3. times every size end to end and per stage (`riskseg bench --json`),
+#      with the device's own copy bandwidth (`--device-bandwidth`) and each
+#      stage's time over its floor at that bandwidth (scripts/perf_table.py's
+#      byte counts), and 1920x1080 with the portable annealing kernel
+#      (`--no-subgroups`) for comparison.
 # Writes $OUT (default target/gpu) / {machine.txt, devices.json, tests.log,
-# bench_rows.json, bench_tiles.json} and prints the rows kernel's table.
+# bench.json, bench_portable.json} and prints the first run's table.
 # Fails if the device picked is not a GPU, unless ALLOW_CPU=1 (a dry run on
 # lavapipe). SKIP_TESTS=1 leaves out step 2.
 #
@@ -38,7 +38,7 @@ B=.gpu
 bundle=0
 if [ -z "${RISKSEG_BIN:-}" ]; then
     if command -v cargo >/dev/null && [ "${GPU_BUNDLE:-0}" != 1 ]; then
-        cargo build --release --quiet || exit 1
+        cargo build --release --quiet -p riskseg-cli || exit 1
         RISKSEG_BIN=target/release/riskseg
     elif [ -x "$B/bin/riskseg" ]; then
         bundle=1
@@ -93,7 +93,7 @@ fi
     if [ "$bundle" = 1 ]; then
         echo "commit=$(cat "$B/commit" 2>/dev/null) (bundle; tree $(git rev-parse --short HEAD 2>/dev/null))"
     else
-        echo "commit=$(git rev-parse --short HEAD 2>/dev/null)$(git diff --quiet HEAD -- src glsl 2>/dev/null || echo +dirty)"
+        echo "commit=$(git rev-parse --short HEAD 2>/dev/null)$(git diff --quiet HEAD -- src glsl cli build.rs Cargo.toml 2>/dev/null || echo +dirty)"
     fi
     echo "device_type=$type"
     echo "VK_DRIVER_FILES=${VK_DRIVER_FILES:-} VK_LAYER_PATH=${VK_LAYER_PATH:-}"
@@ -118,7 +118,7 @@ if [ "${SKIP_TESTS:-0}" != 1 ]; then
         done >"$OUT/tests.log" 2>&1
         timeout 20 "$B/bin/io" >>"$OUT/tests.log" 2>&1 || status=1
     else
-        timeout 300 cargo test --release --test stages --test coherence --test io --test sequence >"$OUT/tests.log" 2>&1 || status=1
+        timeout 300 cargo test --release -p riskseg --test stages --test coherence --test io --test sequence >"$OUT/tests.log" 2>&1 || status=1
     fi
     grep -E "^test |test result" "$OUT/tests.log"
 fi
@@ -127,8 +127,8 @@ args=()
 for s in $SIZES; do
     args+=(--size "${s%%:*}" --frames "${s##*:}")
 done
-timeout 180 "$RISKSEG_BIN" bench --anneal rows "${args[@]}" --json --device-bandwidth >"$OUT/bench_rows.json" || status=1
-python3 - "$OUT/bench_rows.json" <<'EOF' || status=1
+timeout 180 "$RISKSEG_BIN" bench "${args[@]}" --json --device-bandwidth >"$OUT/bench.json" || status=1
+python3 - "$OUT/bench.json" <<'EOF' || status=1
 import json, sys
 sys.path.insert(0, "scripts")
 from perf_table import stage_bytes  # the floors of docs/performance.md
@@ -151,6 +151,6 @@ if bw:
         cells = [f"{g.get(s, 0) / floor[s]:8.1f}x" for s in stages[:-1]]
         print(f"{r['size']:<10} " + " ".join(cells) + f" {g['total'] / sum(floor.values()):8.1f}x")
 EOF
-echo "== the CPU tiles kernel on the same device, for comparison"
-timeout 90 "$RISKSEG_BIN" bench --anneal tiles --size 1920x1080 --frames 200 --json >"$OUT/bench_tiles.json" || status=1
+echo "== the portable annealing kernel (no subgroup shuffles) on the same device, for comparison"
+timeout 90 "$RISKSEG_BIN" bench --no-subgroups --size 1920x1080 --frames 200 --json >"$OUT/bench_portable.json" || status=1
 exit $status

@@ -25,10 +25,12 @@ B=.gpu
 rm -rf "$B"
 mkdir -p "$B/bin" "$B/deb"
 
-cargo build --release --quiet
+# The command-line tool is the workspace member cli/ (package riskseg-cli);
+# the tests are the library's (package riskseg).
+cargo build --release --quiet -p riskseg-cli
 cp target/release/riskseg "$B/bin/"
 # The test executables, named by cargo's JSON messages.
-cargo test --release --no-run --test stages --test coherence --test io --test sequence --message-format=json 2>/dev/null |
+cargo test --release -p riskseg --no-run --test stages --test coherence --test io --test sequence --message-format=json 2>/dev/null |
     python3 -c '
 import json, shutil, sys
 for line in sys.stdin:
@@ -46,6 +48,6 @@ done
     vulkan-validationlayers 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
 ls "$B"/deb/libvulkan1_*.deb "$B"/deb/vulkan-validationlayers_*.deb >/dev/null
 
-echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl build.rs Cargo.toml tests/stages.rs tests/coherence.rs tests/io.rs || echo +dirty)" >"$B/commit"
+echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl cli build.rs Cargo.toml tests/stages.rs tests/coherence.rs tests/io.rs tests/sequence.rs || echo +dirty)" >"$B/commit"
 du -sh "$B"
 echo "gpu_bundle: $B ready ($(cat "$B/commit")); carry it to the device and run scripts/gpu.sh"

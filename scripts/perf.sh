@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# Regenerates every measured number of docs/performance.md on this machine:
-# host memcpy bandwidth (the lavapipe floor), OpenCV MOG2 and GSOC fps
-# (bgbench.py peers) right before and right after `riskseg bench` on the
-# same frames of the same dataset, the riskseg per-stage table and its
-# chart, and the many-streams throughput; then prints the markdown tables.
+# Regenerates the measured tables of docs/performance.md on this machine:
+# OpenCV MOG2 and GSOC fps (bgbench.py peers) right before and right after
+# `riskseg bench` on the same frames of the same dataset, the riskseg
+# per-stage times and their chart, the device's own copy bandwidth (the
+# bandwidth the floors are divided by) and the many-streams throughput;
+# then prints the markdown blocks of docs/performance.md.
 #
 #   scripts/perf.sh                      # everything, default sizes
 #   SIZES="320x240:100" scripts/perf.sh  # WxH:FRAMES pairs
@@ -27,24 +28,19 @@ STREAMS_FRAMES=${STREAMS_FRAMES:-12}
 OUT=${OUT:-target/perf}
 mkdir -p "$OUT"
 
-cargo build --release --quiet
+# The command-line tool is the workspace member cli/ (package riskseg-cli).
+cargo build --release --quiet -p riskseg-cli
 RISKSEG=target/release/riskseg
-rustc -O --edition 2021 scripts/memcpy_bw.rs -o "$OUT/memcpy_bw"
 
 {
     echo "date=$(date -u +%Y-%m-%dT%H:%M:%SZ)"
     echo "cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')"
     echo "cores=$(nproc)"
     echo "load_before=$(cut -d' ' -f1-3 /proc/loadavg)"
-    # The guest's idle polling decides how fast a halted vCPU wakes
-    # (docs/performance.md, "Idle polling of the guest").
-    echo "cpuidle=$(cat /sys/devices/system/cpu/cpuidle/current_driver 2>/dev/null || echo none)"
-    echo "guest_halt_poll_ns=$(cat /sys/module/haltpoll/parameters/guest_halt_poll_ns 2>/dev/null || echo none)"
-    echo "commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo +dirty)"
+    echo "commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl cli build.rs Cargo.toml || echo +dirty)"
     echo "dataset=$DATASET"
 } >"$OUT/machine.txt"
 "$RISKSEG" devices --json >"$OUT/devices.json"
-"$OUT/memcpy_bw" | tee "$OUT/memcpy.txt"
 
 peers() {
     : >"$1"
@@ -57,7 +53,8 @@ peers() {
 peers "$OUT/peers_before.txt"
 args=()
 for sf in $SIZES; do args+=(--size "${sf%%:*}" --frames "${sf##*:}"); done
-"$RISKSEG" bench "$DATASET" "${args[@]}" --warmup "$WARMUP" --json --plot "$OUT/stages.png" >"$OUT/riskseg.json"
+"$RISKSEG" bench "$DATASET" "${args[@]}" --warmup "$WARMUP" --device-bandwidth \
+    --json --plot "$OUT/stages.png" >"$OUT/riskseg.json"
 peers "$OUT/peers_after.txt"
 "$RISKSEG" bench "$DATASET" --size "$STREAMS_SIZE" --streams "$STREAMS" \
     --frames "$STREAMS_FRAMES" --json >"$OUT/streams.json"

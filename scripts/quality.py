@@ -200,12 +200,19 @@ def main():
                     help="the default and ten ablations, no CPU-reference rows")
     args = ap.parse_args()
     if not os.environ.get("RISKSEG_BIN"):
-        sh(["cargo", "build", "--release", "--bin", "riskseg"], cwd=ROOT)
+        # The command-line tool is the workspace member cli/ (package riskseg-cli).
+        sh(["cargo", "build", "--release", "-p", "riskseg-cli", "--bin", "riskseg"], cwd=ROOT)
     if not args.quick:
-        sh(["cargo", "build", "--release", "--example", "reference_run"], cwd=ROOT)
+        # Whichever workspace member holds the example.
+        sh(["cargo", "build", "--release", "--workspace", "--example", "reference_run"], cwd=ROOT)
     tmp = tempfile.mkdtemp(prefix="riskseg-quality-")
+    devices = json.loads(sh([BIN, "devices", "--json"]))
+    picked = next((d for d in devices["devices"] if d.get("index") == devices.get("picked")),
+                  devices["devices"][0])
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                            capture_output=True, text=True).stdout.strip() or "?"
     lines = [f"Measured {datetime.date.today()} on {os.cpu_count()} cores, "
-             f"device: {json.loads(sh([BIN, 'devices', '--json']))['devices'][0]['name']}; "
+             f"device: {picked['name']} ({picked.get('driver', '?')}), commit {commit}; "
              f"regenerate with `python3 scripts/quality.py{' --bgslib' if args.bgslib else ''}`.", ""]
     peers = {}
     for ds, label in DATASETS:
