@@ -146,7 +146,7 @@ if bw:
     print("size       " + " ".join(f"{s:>9}" for s in stages[:-1]) + "      all")
     for r in rows:
         g, npix = r["gpu_ms"], r["width"] * r["height"]
-        b = stage_bytes(r["k"], r["k_max"], r["anneal_steps_per_dispatch"])
+        b = stage_bytes(r["k"], r["k_max"], r.get("anneal_steps_per_dispatch", 4))
         floor = {s: b[s] * npix / (bw * 1e9) * 1e3 for s in b}
         cells = [f"{g.get(s, 0) / floor[s]:8.1f}x" for s in stages[:-1]]
         print(f"{r['size']:<10} " + " ".join(cells) + f" {g['total'] / sum(floor.values()):8.1f}x")
