@@ -41,7 +41,7 @@ ABLATIONS = [
     ("BNN + spatial coherence (traditional)", ["learning=traditional"]),
     ("BNN alone + conditional learning (k_max=0)", ["k_max=0"]),
     ("paper's spatial weights (w_spat=0.4, theta_edge=0.1)", ["w_spat=0.4", "theta_edge=0.1"]),
-    ("previous spatial weight (w_spat=3.2)", ["w_spat=3.2"]),
+    ("w_spat=3.2", ["w_spat=3.2"]),
     ("w_spat=12.8", ["w_spat=12.8"]),
     ("theta_edge=0.45", ["theta_edge=0.45"]),
     ("beta=0.1 (paper)", ["beta=0.1"]),
@@ -49,12 +49,12 @@ ABLATIONS = [
     ("sigma=4", ["sigma=4"]),
     ("novelty c=0.1", ["novelty=0.1"]),
     ("theta_act=0.9 (paper)", ["theta_act=0.9"]),
-    ("theta_act=0.02 (previous default)", ["theta_act=0.02"]),
+    ("theta_act=0.02", ["theta_act=0.02"]),
     ("new_weight=w_init (paper)", ["new_weight=w_init"]),
-    ("criterion=least_background (previous default)", ["criterion=least_background"]),
+    ("criterion=least_background", ["criterion=least_background"]),
     ("theta_replace=0.65", ["theta_replace=0.65"]),
     ("theta_replace=0.8", ["theta_replace=0.8"]),
-    ("bootstrap_frames=20 (previous default)", ["bootstrap_frames=20"]),
+    ("bootstrap_frames=20", ["bootstrap_frames=20"]),
     ("bootstrap_frames=23", ["bootstrap_frames=23"]),
     ("bootstrap_frames=27", ["bootstrap_frames=27"]),
     ("bootstrap_frames=30", ["bootstrap_frames=30"]),
@@ -73,8 +73,8 @@ REFERENCE_ROWS = {
 ABLATIONS += list(REFERENCE_ROWS.items())
 QUICK = {"default", RAW, "BNN alone (k_max=0, traditional)", "BNN + spatial coherence (traditional)",
          "theta_replace=0.65", "theta_replace=0.8", "w_spat=12.8",
-         "bootstrap_frames=20 (previous default)", "bootstrap_frames=27",
-         "theta_act=0.02 (previous default)", "criterion=least_background (previous default)"}
+         "bootstrap_frames=20", "bootstrap_frames=27",
+         "theta_act=0.02", "criterion=least_background"}
 
 
 def sh(cmd, **kw):
