@@ -63,7 +63,7 @@ ABLATIONS = [
     ("t0=0.5 (cooler schedule)", ["t0=0.5"]),
 ]
 # Rows the shaders do not offer, run by the CPU reference pipeline
-# (examples/reference_run.rs); its 4-neighborhood row is the shaders' twin
+# (cli/examples/reference_run.rs); its 4-neighborhood row is the shaders' twin
 # and must score as the default row does. Not in --quick (minutes each).
 REF_BIN = os.path.join(ROOT, "target", "release", "examples", "reference_run")
 REFERENCE_ROWS = {
