@@ -41,7 +41,7 @@ ABLATIONS = [
     ("BNN + spatial coherence (traditional)", ["learning=traditional"]),
     ("BNN alone + conditional learning (k_max=0)", ["k_max=0"]),
     ("paper's spatial weights (w_spat=0.4, theta_edge=0.1)", ["w_spat=0.4", "theta_edge=0.1"]),
-    ("previous spatial weight (w_spat=3.2)", ["w_spat=3.2"]),
+    ("w_spat=3.2", ["w_spat=3.2"]),
     ("w_spat=12.8", ["w_spat=12.8"]),
     ("theta_edge=0.45", ["theta_edge=0.45"]),
     ("beta=0.1 (paper)", ["beta=0.1"]),
@@ -49,12 +49,12 @@ ABLATIONS = [
     ("sigma=4", ["sigma=4"]),
     ("novelty c=0.1", ["novelty=0.1"]),
     ("theta_act=0.9 (paper)", ["theta_act=0.9"]),
-    ("theta_act=0.02 (previous default)", ["theta_act=0.02"]),
+    ("theta_act=0.02", ["theta_act=0.02"]),
     ("new_weight=w_init (paper)", ["new_weight=w_init"]),
-    ("criterion=least_background (previous default)", ["criterion=least_background"]),
+    ("criterion=least_background", ["criterion=least_background"]),
     ("theta_replace=0.65", ["theta_replace=0.65"]),
     ("theta_replace=0.8", ["theta_replace=0.8"]),
-    ("bootstrap_frames=20 (previous default)", ["bootstrap_frames=20"]),
+    ("bootstrap_frames=20", ["bootstrap_frames=20"]),
     ("bootstrap_frames=23", ["bootstrap_frames=23"]),
     ("bootstrap_frames=27", ["bootstrap_frames=27"]),
     ("bootstrap_frames=30", ["bootstrap_frames=30"]),
@@ -63,7 +63,7 @@ ABLATIONS = [
     ("t0=0.5 (cooler schedule)", ["t0=0.5"]),
 ]
 # Rows the shaders do not offer, run by the CPU reference pipeline
-# (examples/reference_run.rs); its 4-neighborhood row is the shaders' twin
+# (cli/examples/reference_run.rs); its 4-neighborhood row is the shaders' twin
 # and must score as the default row does. Not in --quick (minutes each).
 REF_BIN = os.path.join(ROOT, "target", "release", "examples", "reference_run")
 REFERENCE_ROWS = {
@@ -73,8 +73,8 @@ REFERENCE_ROWS = {
 ABLATIONS += list(REFERENCE_ROWS.items())
 QUICK = {"default", RAW, "BNN alone (k_max=0, traditional)", "BNN + spatial coherence (traditional)",
          "theta_replace=0.65", "theta_replace=0.8", "w_spat=12.8",
-         "bootstrap_frames=20 (previous default)", "bootstrap_frames=27",
-         "theta_act=0.02 (previous default)", "criterion=least_background (previous default)"}
+         "bootstrap_frames=20", "bootstrap_frames=27",
+         "theta_act=0.02", "criterion=least_background"}
 
 
 def sh(cmd, **kw):
@@ -200,12 +200,19 @@ def main():
                     help="the default and ten ablations, no CPU-reference rows")
     args = ap.parse_args()
     if not os.environ.get("RISKSEG_BIN"):
-        sh(["cargo", "build", "--release", "--bin", "riskseg"], cwd=ROOT)
+        # The command-line tool is the workspace member cli/ (package riskseg-cli).
+        sh(["cargo", "build", "--release", "-p", "riskseg-cli", "--bin", "riskseg"], cwd=ROOT)
     if not args.quick:
-        sh(["cargo", "build", "--release", "--example", "reference_run"], cwd=ROOT)
+        # Whichever workspace member holds the example.
+        sh(["cargo", "build", "--release", "--workspace", "--example", "reference_run"], cwd=ROOT)
     tmp = tempfile.mkdtemp(prefix="riskseg-quality-")
+    devices = json.loads(sh([BIN, "devices", "--json"]))
+    picked = next((d for d in devices["devices"] if d.get("index") == devices.get("picked")),
+                  devices["devices"][0])
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                            capture_output=True, text=True).stdout.strip() or "?"
     lines = [f"Measured {datetime.date.today()} on {os.cpu_count()} cores, "
-             f"device: {json.loads(sh([BIN, 'devices', '--json']))['devices'][0]['name']}; "
+             f"device: {picked['name']} ({picked.get('driver', '?')}), commit {commit}; "
              f"regenerate with `python3 scripts/quality.py{' --bgslib' if args.bgslib else ''}`.", ""]
     peers = {}
     for ds, label in DATASETS:
