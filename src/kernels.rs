@@ -150,65 +150,72 @@ impl Kernel {
 }
 
 const EDGES: KernelInfo = KernelInfo {
-        name: "edges",
-        reads: &[b(Buf::Frame)],
-        writes: &[b(Buf::Bits)],
+    name: "edges",
+    reads: &[b(Buf::Frame)],
+    writes: &[b(Buf::Bits)],
 };
 
 // With FLAG_PENDING it also applies the previous frame's
 // weight update from that frame's final state (Src) and aux.
 const CLASSIFY: KernelInfo = KernelInfo {
-        name: "classify",
-        reads: &[b(Buf::Frame), b(Buf::Protos), b(Buf::Weights), b(Buf::Slots), b(Buf::Aux), Src],
-        writes: &[b(Buf::Weights), b(Buf::Stat), b(Buf::Aux)],
+    name: "classify",
+    reads: &[
+        b(Buf::Frame),
+        b(Buf::Protos),
+        b(Buf::Weights),
+        b(Buf::Slots),
+        b(Buf::Aux),
+        Src,
+    ],
+    writes: &[b(Buf::Weights), b(Buf::Stat), b(Buf::Aux)],
 };
 
 const ANNEAL: KernelInfo = KernelInfo {
-        name: "anneal",
-        reads: &[Src, b(Buf::Stat), b(Buf::Bits), b(Buf::Mask)],
-        writes: &[Dst],
+    name: "anneal",
+    reads: &[Src, b(Buf::Stat), b(Buf::Bits), b(Buf::Mask)],
+    writes: &[Dst],
 };
 
 // Learn also replaces on a CPU device (the walk); the reads and
 // writes are those of both passes.
 const LEARN: KernelInfo = KernelInfo {
-        name: "learn",
-        reads: &[
-            Src,
-            b(Buf::Frame),
-            b(Buf::Aux),
-            b(Buf::Mask),
-            b(Buf::Protos),
-            b(Buf::Weights),
-            b(Buf::Slots),
-            b(Buf::Replace),
-            b(Buf::ReplaceCount),
-        ],
-        writes: &[
-            Dst,
-            b(Buf::Aux),
-            b(Buf::Replace),
-            b(Buf::ReplaceCount),
-            b(Buf::Protos),
-            b(Buf::Weights),
-            b(Buf::Slots),
-        ],
+    name: "learn",
+    reads: &[
+        Src,
+        b(Buf::Frame),
+        b(Buf::Aux),
+        b(Buf::Mask),
+        b(Buf::Protos),
+        b(Buf::Weights),
+        b(Buf::Slots),
+        b(Buf::Replace),
+        b(Buf::ReplaceCount),
+    ],
+    writes: &[
+        Dst,
+        b(Buf::Aux),
+        b(Buf::Replace),
+        b(Buf::ReplaceCount),
+        b(Buf::Protos),
+        b(Buf::Weights),
+        b(Buf::Slots),
+    ],
 };
 
 const REPLACE: KernelInfo = KernelInfo {
-        name: "replace",
-        reads: &[
-            Src,
-            b(Buf::Frame),
-            b(Buf::Aux),
-            b(Buf::Mask),
-            b(Buf::Protos),
-            b(Buf::Weights),
-            b(Buf::Slots),
-            b(Buf::Replace),
-            b(Buf::ReplaceCount),
-        ],
-        writes: &[b(Buf::Aux), b(Buf::Protos), b(Buf::Weights), b(Buf::Slots)],
+    name: "replace",
+    reads: &[
+        Src,
+        b(Buf::Frame),
+        b(Buf::Aux),
+        b(Buf::Mask),
+        b(Buf::Protos),
+        b(Buf::Weights),
+        b(Buf::Slots),
+        b(Buf::Replace),
+        b(Buf::ReplaceCount),
+    ],
+    writes: &[b(Buf::Aux), b(Buf::Protos), b(Buf::Weights), b(Buf::Slots)],
 };
 
 /// One pipeline to build: a kernel's SPIR-V and its specialization

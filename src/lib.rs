@@ -41,7 +41,9 @@ pub use bandwidth::{CopyBandwidth, MAX_COPY_BYTES};
 pub use engine::{BatchItem, Engine, EngineConfig, ExternalDevice, VALIDATION_ENV};
 pub use error::{Error, Result};
 pub use layout::{Model, KNOWN};
-pub use params::{Criterion, FrameLearning, Learning, NewWeight, Params, G_NORM2, MAX_K, PARAM_NAMES};
+pub use params::{
+    Criterion, FrameLearning, Learning, NewWeight, Params, G_NORM2, MAX_K, PARAM_NAMES,
+};
 #[doc(hidden)]
 pub use stream::Stage;
 pub use stream::{FrameInput, FrameOutput, PixelFormat, Stream, Timings, FRAMES_IN_FLIGHT};

@@ -221,14 +221,24 @@ impl Plan {
         // Edges and classification are independent: no barrier between.
         if spec.edges {
             let words = g.npix().div_ceil(32);
-            ops.push(dispatch(Kernel::Edges, Route::StatToA, PushKind::Frame, grid(words)));
+            ops.push(dispatch(
+                Kernel::Edges,
+                Route::StatToA,
+                PushKind::Frame,
+                grid(words),
+            ));
         }
         ops.push(Op::Stamp(2, St::COMPUTE_SHADER));
         if spec.classify {
             // Its Src is the previous frame's final state, for the deferred
             // update.
             let push = PushKind::Classify { update_only: false };
-            ops.push(dispatch(Kernel::Classify, learn_route, push, grid(g.quads())));
+            ops.push(dispatch(
+                Kernel::Classify,
+                learn_route,
+                push,
+                grid(g.quads()),
+            ));
         }
         ops.push(Op::Stamp(3, St::COMPUTE_SHADER));
         if spec.anneal && dispatches > 0 {
@@ -264,18 +274,38 @@ impl Plan {
                 learn_route
             };
             match learn_walk_groups(profile, g) {
-                Some(groups) => ops.push(dispatch(Kernel::Learn, route, PushKind::Frame, [groups, 1, 1])),
+                Some(groups) => ops.push(dispatch(
+                    Kernel::Learn,
+                    route,
+                    PushKind::Frame,
+                    [groups, 1, 1],
+                )),
                 None => {
-                    ops.push(dispatch(Kernel::Learn, route, PushKind::Frame, grid(g.quads())));
+                    ops.push(dispatch(
+                        Kernel::Learn,
+                        route,
+                        PushKind::Frame,
+                        grid(g.quads()),
+                    ));
                     // A fixed grid walks the list: enough for every quad of
                     // a first frame, capped.
                     let groups = g.quads().div_ceil(profile.workgroup).clamp(1, 1024);
-                    ops.push(dispatch(Kernel::Replace, route, PushKind::Frame, [groups, 1, 1]));
+                    ops.push(dispatch(
+                        Kernel::Replace,
+                        route,
+                        PushKind::Frame,
+                        [groups, 1, 1],
+                    ));
                 }
             }
             if spec.learn_now {
                 let push = PushKind::FlushThis;
-                ops.push(dispatch(Kernel::Classify, learn_route, push, grid(g.quads())));
+                ops.push(dispatch(
+                    Kernel::Classify,
+                    learn_route,
+                    push,
+                    grid(g.quads()),
+                ));
             }
         }
         ops.push(Op::Stamp(5, St::COMPUTE_SHADER));
@@ -333,7 +363,9 @@ impl Class {
         type S = vk::PipelineStageFlags2;
         match self {
             Class::Copy => S::COPY,
-            Class::Clear => S::CLEAR,
+            // Khronos validation of Vulkan 1.3.239 tracks fills in the copy
+            // stage; the spec puts them in CLEAR: name both.
+            Class::Clear => S::from_raw(S::CLEAR.as_raw() | S::COPY.as_raw()),
             Class::Compute => S::COMPUTE_SHADER,
             Class::Host => S::HOST,
         }
@@ -432,16 +464,19 @@ pub(crate) fn previous_work() -> Hazard {
     crate::vk::command::PREVIOUS_FRAME
 }
 
-/// `ops` with a barrier before each operation that reads what an
-/// operation since the last barrier wrote, or writes what one read or
-/// wrote; its source scope is every operation since that barrier, its
-/// destination the operation's own.
+/// `ops` with a barrier before each operation that reads what an earlier
+/// operation wrote, or writes what one read or wrote, unless a barrier
+/// since then already made that access visible to the operation's stage.
+/// A barrier's source scope is every earlier operation not yet visible to
+/// that stage, its destination the operation's own stage and accesses.
 fn with_barriers(ops: &[Op], dispatches: u32) -> Vec<Op> {
     let mut out = Vec::with_capacity(ops.len() + 8);
-    let mut since: Vec<Access> = Vec::new();
+    // Every access so far, with the stage classes a barrier has made it
+    // visible to.
+    let mut done: Vec<(Access, Vec<Class>)> = Vec::new();
     for op in ops {
         if *op == Op::PreviousWork {
-            since.clear();
+            done.clear();
             out.push(Op::Barrier(previous_work()));
             continue;
         }
@@ -449,10 +484,15 @@ fn with_barriers(ops: &[Op], dispatches: u32) -> Vec<Op> {
             out.push(*op);
             continue;
         };
-        let hazard = since.iter().any(|s| {
+        let conflicts = |s: &Access| {
             a.reads.iter().any(|r| s.writes.contains(r))
-                || a.writes.iter().any(|w| s.writes.contains(w) || s.reads.contains(w))
-        });
+                || a.writes
+                    .iter()
+                    .any(|w| s.writes.contains(w) || s.reads.contains(w))
+        };
+        let hazard = done
+            .iter()
+            .any(|(s, visible)| !visible.contains(&a.class) && conflicts(s));
         if hazard {
             let mut h = Hazard {
                 src_stage: vk::PipelineStageFlags2::NONE,
@@ -460,16 +500,18 @@ fn with_barriers(ops: &[Op], dispatches: u32) -> Vec<Op> {
                 dst_stage: a.class.stage(),
                 dst_access: a.class.access(!a.reads.is_empty(), !a.writes.is_empty()),
             };
-            for s in &since {
-                h.src_stage |= s.class.stage();
-                if !s.writes.is_empty() {
-                    h.src_access |= s.class.write_access();
+            for (s, visible) in &mut done {
+                if !visible.contains(&a.class) {
+                    h.src_stage |= s.class.stage();
+                    if !s.writes.is_empty() {
+                        h.src_access |= s.class.write_access();
+                    }
+                    visible.push(a.class);
                 }
             }
             out.push(Op::Barrier(h));
-            since.clear();
         }
-        since.push(a);
+        done.push((a, Vec::new()));
         out.push(*op);
     }
     out
@@ -535,7 +577,11 @@ mod tests {
     /// learn then replace, readback.
     #[test]
     fn a_gpu_frame_orders_its_passes_by_their_buffers() {
-        let plan = Plan::build(&profile(false), &geometry(320, 240), PlanSpec::frame(Io::Staged));
+        let plan = Plan::build(
+            &profile(false),
+            &geometry(320, 240),
+            PlanSpec::frame(Io::Staged),
+        );
         use Kernel::*;
         assert_eq!(
             kernels(&plan),
@@ -547,7 +593,9 @@ mod tests {
             [Edges, Anneal, Anneal, Anneal, Anneal, Anneal, Learn, Replace]
         );
         let n = plan.ops.len();
-        assert!(matches!(plan.ops[n - 3], Op::Barrier(h) if h.dst_stage == vk::PipelineStageFlags2::HOST));
+        assert!(
+            matches!(plan.ops[n - 3], Op::Barrier(h) if h.dst_stage == vk::PipelineStageFlags2::HOST)
+        );
         assert!(plan.ops.contains(&Op::Readback(Buf::StateB)));
     }
 
@@ -556,28 +604,52 @@ mod tests {
     /// barrier to the host.
     #[test]
     fn a_cpu_frame_learns_in_one_pass_into_the_readback_buffer() {
-        let plan = Plan::build(&profile(true), &geometry(320, 240), PlanSpec::frame(Io::Direct));
+        let plan = Plan::build(
+            &profile(true),
+            &geometry(320, 240),
+            PlanSpec::frame(Io::Direct),
+        );
         use Kernel::*;
-        assert_eq!(kernels(&plan), [Edges, Classify, Anneal, Anneal, Anneal, Anneal, Anneal, Learn]);
+        assert_eq!(
+            kernels(&plan),
+            [Edges, Classify, Anneal, Anneal, Anneal, Anneal, Anneal, Learn]
+        );
         assert!(!plan.ops.contains(&Op::Upload));
         assert!(plan.ops.iter().any(|op| matches!(
             op,
-            Op::Dispatch { kernel: Learn, route: Route::FinalToReadback, .. }
+            Op::Dispatch {
+                kernel: Learn,
+                route: Route::FinalToReadback,
+                ..
+            }
         )));
         assert!(plan.ops.iter().all(|op| !matches!(
             op,
-            Op::Dispatch { kernel: Anneal, wide: false, .. }
+            Op::Dispatch {
+                kernel: Anneal,
+                wide: false,
+                ..
+            }
         )));
         // An odd width takes the tiles path for any width.
-        let plan = Plan::build(&profile(true), &geometry(321, 241), PlanSpec::frame(Io::Direct));
+        let plan = Plan::build(
+            &profile(true),
+            &geometry(321, 241),
+            PlanSpec::frame(Io::Direct),
+        );
         assert!(plan.ops.iter().any(|op| matches!(
             op,
-            Op::Dispatch { kernel: Anneal, wide: false, .. }
+            Op::Dispatch {
+                kernel: Anneal,
+                wide: false,
+                ..
+            }
         )));
     }
 
-    /// Every write is separated from a later access of the same resource by
-    /// a barrier, in every plan.
+    /// Every write is separated from each later access of the same resource
+    /// by a barrier whose source scope holds the write and whose
+    /// destination holds the access, in every plan.
     #[test]
     fn every_hazard_has_a_barrier() {
         for cpu in [false, true] {
@@ -586,23 +658,42 @@ mod tests {
                     let g = geometry(w, h);
                     let mut spec = PlanSpec::frame(io);
                     spec.learn_now = io == Io::None;
-                    let plans = [Plan::build(&profile(cpu), &g, spec), Plan::flush(&profile(cpu), &g)];
+                    let plans = [
+                        Plan::build(&profile(cpu), &g, spec),
+                        Plan::flush(&profile(cpu), &g),
+                    ];
                     for plan in plans {
-                        let mut written: Vec<Res> = Vec::new();
-                        for op in &plan.ops {
-                            if matches!(op, Op::Barrier(_)) {
-                                written.clear();
-                                continue;
-                            }
-                            if let Some(a) = access(op, 5) {
-                                for r in a.reads.iter().chain(&a.writes) {
-                                    assert!(!written.contains(r), "{op:?} after a write of {r:?}");
-                                }
-                                written.extend(a.writes);
-                            }
-                        }
+                        check_barriers(&plan);
                     }
                 }
+            }
+        }
+    }
+
+    fn check_barriers(plan: &Plan) {
+        let ops = &plan.ops;
+        for (i, op) in ops.iter().enumerate() {
+            let Some(w) = access(op, 5) else { continue };
+            for (j, later) in ops.iter().enumerate().skip(i + 1) {
+                let Some(x) = access(later, 5) else { continue };
+                let raw_waw = x
+                    .reads
+                    .iter()
+                    .chain(&x.writes)
+                    .any(|r| w.writes.contains(r));
+                let war = x.writes.iter().any(|r| w.reads.contains(r));
+                if !raw_waw && !war {
+                    continue;
+                }
+                let covered = ops[i + 1..j].iter().any(|b| match b {
+                    Op::Barrier(h) => {
+                        h.src_stage.contains(w.class.stage())
+                            && h.dst_stage.contains(x.class.stage())
+                            && (!raw_waw || h.src_access.contains(w.class.write_access()))
+                    }
+                    _ => false,
+                });
+                assert!(covered, "{later:?} after {op:?}: no barrier between");
             }
         }
     }

@@ -67,7 +67,13 @@ impl AnnealShape {
     /// tiles path's tile height ([`tile_rows`]), `max_groups` the
     /// device's. Tiles are not interleaved over a CPU device's threads:
     /// every tile costs the same, so each thread walks one contiguous share.
-    pub(crate) fn groups(&self, width: u32, height: u32, tile_rows: u32, max_groups: [u32; 3]) -> [u32; 3] {
+    pub(crate) fn groups(
+        &self,
+        width: u32,
+        height: u32,
+        tile_rows: u32,
+        max_groups: [u32; 3],
+    ) -> [u32; 3] {
         match *self {
             AnnealShape::Tiles { workgroup } => {
                 let tiles = width.div_ceil(TILE_W) * height.div_ceil(tile_rows.max(4));
@@ -146,7 +152,11 @@ impl Profile {
                 workgroup: subgroup,
             }
         } else {
-            rows_shape(&caps.props.limits, subgroup, caps.subgroup_shuffle && !disable_subgroups)
+            rows_shape(
+                &caps.props.limits,
+                subgroup,
+                caps.subgroup_shuffle && !disable_subgroups,
+            )
         };
         let cpu_threads = if cpu {
             std::thread::available_parallelism().map_or(1, |n| n.get().min(1024) as u32)
@@ -176,7 +186,13 @@ impl Profile {
 
     /// Whether the annealing kernel uses subgroup shuffles.
     pub(crate) fn uses_subgroups(&self) -> bool {
-        matches!(self.anneal, AnnealShape::Rows { subgroups: true, .. })
+        matches!(
+            self.anneal,
+            AnnealShape::Rows {
+                subgroups: true,
+                ..
+            }
+        )
     }
 }
 
@@ -231,7 +247,14 @@ fn learn_passes_per_run(run: u32, lanes: u32) -> u32 {
 /// k and one more). The fewest workgroups, in a multiple of `threads`
 /// (llvmpipe deals a dispatch's workgroups out evenly), that keep every
 /// SIMD group's passes of both within [`CPU_LOOP_PASSES`].
-pub(crate) fn learn_groups(quads: u32, run: u32, lanes: u32, workgroup: u32, threads: u32, k: u32) -> u32 {
+pub(crate) fn learn_groups(
+    quads: u32,
+    run: u32,
+    lanes: u32,
+    workgroup: u32,
+    threads: u32,
+    k: u32,
+) -> u32 {
     let run = run.max(1);
     let runs = quads.div_ceil(run).max(1);
     let simd_groups = u64::from((workgroup / lanes.max(1)).max(1));

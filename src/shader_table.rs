@@ -4,8 +4,10 @@
 // registry (src/kernels.rs) picks among them by device profile. Included
 // by build.rs, so plain Rust without paths.
 
-/// (name, source, defines)
-pub const SHADER_TABLE: &[(&str, &str, &[(&str, &str)])] = &[
+/// One SPIR-V module: (name, source, defines).
+pub type ShaderRow = (&'static str, &'static str, &'static [(&'static str, &'static str)]);
+
+pub const SHADER_TABLE: &[ShaderRow] = &[
     ("EDGES", "edges.comp", &[]),
     ("CLASSIFY", "classify.comp", &[]),
     // The rows path with subgroup shuffles (GPUs that have them).

@@ -5,8 +5,8 @@
 
 mod common;
 
-use riskseg::bandwidth::MAX_COPY_BYTES;
-use riskseg::vk::memory::inject_allocation_failure;
+use riskseg::testing::inject_allocation_failure;
+use riskseg::MAX_COPY_BYTES;
 
 #[test]
 fn copy_bandwidth_is_measured_cleanly() {

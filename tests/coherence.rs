@@ -9,8 +9,8 @@ mod common;
 
 use common::{f32s, seed, to_bytes_f32, to_bytes_u32, Rng};
 use riskseg::reference::{anneal, edges, pack_rgb};
-use riskseg::stream::words;
-use riskseg::{Buf, Params, Stage};
+use riskseg::testing::{words, Buf};
+use riskseg::{Params, Stage};
 
 /// A vertical step of `delta` gray levels between columns x0 − 1 and x0.
 fn step_frame(w: usize, h: usize, x0: usize, delta: u8) -> Vec<u32> {

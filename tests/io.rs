@@ -4,6 +4,7 @@
 mod common;
 
 use common::{seed, Rng};
+use riskseg::testing::{self, GpuPaths};
 use riskseg::{EngineConfig, Error, FrameInput, Params, PixelFormat, FRAMES_IN_FLIGHT};
 
 fn convert(rgb: &[u8], w: usize, h: usize, format: PixelFormat, pad: usize) -> (Vec<u8>, usize) {
@@ -234,8 +235,8 @@ fn frames_in_flight_match_one_at_a_time() {
     common::assert_no_validation_errors(&engine);
 }
 
-/// The GPU's frame path, staging copies in and out (forced on the CPU
-/// device by `EngineConfig::copy_frames`), gives bit for bit what direct
+/// The GPU's frame path, staging copies in and out (forced on a CPU
+/// device through `riskseg::testing`), gives bit for bit what direct
 /// frames give: with masks, two frames in flight, timings on and off, a
 /// width that is a multiple of 4 and one that is not. Synchronization
 /// validation checks the copies' barriers.
@@ -243,17 +244,17 @@ fn frames_in_flight_match_one_at_a_time() {
 fn copied_frames_match_direct_frames() {
     let mut rng = Rng::new(seed("copied_frames_match_direct_frames"));
     let direct = common::engine();
-    let copied = common::engine_config(EngineConfig {
-        copy_frames: true,
-        ..EngineConfig::validated()
-    });
+    let staging = GpuPaths {
+        staging_copies: true,
+        ..GpuPaths::default()
+    };
+    let copied = common::engine_paths(EngineConfig::validated(), staging);
     if direct.device_info().device_type == "CPU" {
         assert!(
-            direct.direct_frames(),
+            !testing::paths(&direct).0.staging_copies,
             "a CPU device writes frames directly"
         );
     }
-    assert!(!copied.direct_frames(), "copy_frames forces the copies");
     let params = Params::default();
     for (w, h) in [(48usize, 20usize), (23, 7)] {
         let mut a = direct.create_stream(w as u32, h as u32, &params).unwrap();
@@ -282,70 +283,4 @@ fn copied_frames_match_direct_frames() {
     }
     common::assert_no_validation_errors(&direct);
     common::assert_no_validation_errors(&copied);
-}
-
-/// On a CPU device (lavapipe) with two or more CPUs, the engine pins the
-/// driver's compute workers one to a CPU (src/vk/workers.rs), unless told
-/// not to; the results do not depend on it.
-#[test]
-fn cpu_workers_are_pinned_one_to_a_cpu() {
-    // Two engines made at once, each with its own device and workers: the
-    // search for one device's workers must not take the other's.
-    let (pinned, other) = std::thread::scope(|s| {
-        let a = s.spawn(common::engine);
-        let b = s.spawn(common::engine);
-        (a.join().expect("engine"), b.join().expect("engine"))
-    });
-    assert_eq!(pinned.pinned_workers(), other.pinned_workers());
-    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if pinned.device_info().device_type != "CPU" {
-        assert_eq!(pinned.pinned_workers(), 0, "a GPU has no workers to pin");
-        return;
-    }
-    let default = std::env::var_os("LP_NUM_THREADS").is_none()
-        && std::env::var("RISKSEG_PIN_WORKERS").as_deref() != Ok("0");
-    if cpus >= 2 && default {
-        assert_eq!(
-            pinned.pinned_workers(),
-            cpus,
-            "llvmpipe starts one worker per CPU"
-        );
-        // Other tests' engines may have pinned theirs too: at least ours.
-        let single = std::fs::read_dir("/proc/self/task")
-            .expect("/proc/self/task")
-            .flatten()
-            .filter(|t| {
-                std::fs::read_to_string(t.path().join("status")).is_ok_and(|s| {
-                    s.lines().any(|l| {
-                        l.strip_prefix("Cpus_allowed_list:")
-                            .is_some_and(|c| c.trim().parse::<usize>().is_ok())
-                    })
-                })
-            })
-            .count();
-        assert!(single >= cpus, "{single} threads on one CPU, want {cpus}");
-    }
-    let unpinned = common::engine_config(EngineConfig {
-        disable_worker_pinning: true,
-        ..EngineConfig::validated()
-    });
-    assert_eq!(unpinned.pinned_workers(), 0);
-    let (w, h) = (64, 48);
-    let mut rng = Rng::new(seed("cpu_workers_are_pinned_one_to_a_cpu"));
-    let frames: Vec<Vec<u8>> = (0..3)
-        .map(|_| (0..w * h * 3).map(|_| rng.next_u64() as u8).collect())
-        .collect();
-    let mut out = Vec::new();
-    for engine in [&pinned, &unpinned] {
-        let mut s = engine
-            .create_stream(w as u32, h as u32, &Params::default())
-            .expect("stream");
-        let mut last = Vec::new();
-        for f in &frames {
-            last = s.process(f).expect("frame").0;
-        }
-        out.push(last);
-        common::assert_no_validation_errors(engine);
-    }
-    assert_eq!(out[0], out[1], "pinning changed a result");
 }

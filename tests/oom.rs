@@ -4,7 +4,7 @@
 
 mod common;
 
-use riskseg::vk::memory::inject_allocation_failure;
+use riskseg::testing::inject_allocation_failure;
 use riskseg::{Error, Params};
 
 #[test]

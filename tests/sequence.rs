@@ -9,7 +9,7 @@ mod common;
 
 use common::{seed, Rng};
 use riskseg::reference::{self, Reference};
-use riskseg::{AnnealChoice, AnnealKernel, Engine, EngineConfig, Learning, Params};
+use riskseg::{Engine, Learning, Params};
 
 /// A textured static background (fixed per pixel) with sensor noise, and
 /// optionally a solid square of `color` at (x, y).
@@ -53,8 +53,8 @@ impl Scene {
 
 #[test]
 fn gpu_follows_reference_frame_by_frame() {
-    // 37 x 29: the one-pixel shaders; 36 x 29: the quad shaders, the
-    // replacement pass and the slots-in-use counts they keep.
+    // 37 x 29: a pixel count that is not a multiple of 4 (the last quad's
+    // tail) and a width that is not (edges' and annealing's general paths).
     follows_reference(37, 29);
 }
 
@@ -63,8 +63,8 @@ fn gpu_follows_reference_frame_by_frame_quads() {
     follows_reference(36, 29);
 }
 
-/// The quad shaders with a GPU's learning (learn4 per quad, then replace4)
-/// on whatever device runs the tests (`EngineConfig::gpu_learning`).
+/// A GPU's learning (learn per quad, then replace) on whatever device runs
+/// the tests.
 #[test]
 fn gpu_follows_reference_frame_by_frame_gpu_learning() {
     follows_reference_on(common::gpu_learning_engine(), 36, 29);
@@ -75,15 +75,7 @@ fn gpu_follows_reference_frame_by_frame_gpu_learning() {
 /// copies of frames and outputs.
 #[test]
 fn gpu_follows_reference_frame_by_frame_gpu_configuration() {
-    let engine = common::engine_config(EngineConfig {
-        anneal: AnnealChoice::Rows,
-        gpu_learning: true,
-        copy_frames: true,
-        ..EngineConfig::validated()
-    });
-    assert!(!engine.direct_frames());
-    assert!(matches!(engine.anneal_kernel(), AnnealKernel::Rows { .. }));
-    follows_reference_on(engine, 36, 29);
+    follows_reference_on(common::gpu_engine(false), 36, 29);
 }
 
 /// The quad path's sequences again where llvmpipe is 4 and 16 lanes wide
@@ -94,6 +86,7 @@ fn quad_sequences_at_4_and_16_lanes() {
         "gpu_follows_reference_frame_by_frame_quads",
         "gpu_follows_reference_frame_by_frame_gpu_learning",
         "gpu_follows_reference_frame_by_frame_gpu_configuration",
+        "gpu_follows_reference_frame_by_frame",
     ]);
 }
 

@@ -15,13 +15,13 @@ mod common;
 
 use common::{f32s, seed, to_bytes_f32, to_bytes_u32, Rng};
 use riskseg::reference::{self, bnn, edges, learn, Model, OCCUPIED};
-use riskseg::stream::{slots_in_use, words};
-use riskseg::{AnnealChoice, AnnealKernel, Buf, Criterion, EngineConfig, Learning, Params, Stage};
+use riskseg::testing::{self, slots_in_use, words, Buf, GpuPaths};
+use riskseg::{Criterion, EngineConfig, Learning, Params, Stage};
 
 // (12, 5): width a multiple of 4 (the quad and WIDE paths) with a partial last
 // word of edge bits. (1040, 1000): enough workgroups in every stage's
 // dispatch that `vk::command::dispatch_size` interleaves chunks over the
-// threads, with a partial last row of chunks (4063 of classify4's
+// threads, with a partial last row of chunks (4063 of classify's
 // workgroups in 2 × 508 rows of 4 on two threads).
 const SIZES: [(u32, u32); 8] = [
     (1, 1),
@@ -191,9 +191,8 @@ fn edges_match_reference() {
 #[test]
 fn classify_matches_reference() {
     let mut rng = Rng::new(seed("classify_matches_reference"));
-    // With and without the INT64 variants (64-bit stores), where the
-    // device has them.
-    for engine in common::int64_engines() {
+    {
+        let engine = common::engine();
         for (w, h) in SIZES {
             let params = random_params(&mut rng);
             let mut s = engine.create_stream(w, h, &params).unwrap();
@@ -229,17 +228,22 @@ fn classify_matches_reference() {
     }
 }
 
-fn check_anneal(anneal: AnnealChoice, disable_subgroups: bool, disable_int64: bool, name: &str) {
+/// The annealing kernel's rows path (forced on a CPU device) or the
+/// device's own, with or without subgroup shuffles.
+fn check_anneal(rows: bool, disable_subgroups: bool, name: &str) {
     let mut rng = Rng::new(seed(name));
-    let engine = common::engine_config(EngineConfig {
-        anneal,
-        disable_subgroups,
-        disable_int64,
-        ..EngineConfig::default()
-    });
-    common::assert_int64(&engine, !disable_int64);
-    let rows = matches!(engine.anneal_kernel(), AnnealKernel::Rows { .. });
-    assert_eq!(rows, anneal == AnnealChoice::Rows);
+    let mut config = EngineConfig::validated();
+    config.disable_subgroups = disable_subgroups;
+    let paths = GpuPaths {
+        rows_anneal: rows,
+        ..GpuPaths::default()
+    };
+    let engine = common::engine_paths(config, paths);
+    let cpu = engine.device_info().device_type == "CPU";
+    // A CPU device runs the tiles path unless the rows path is forced; a
+    // GPU always runs the rows path.
+    let rows = testing::paths(&engine).0.rows_anneal;
+    assert_eq!(rows, paths.rows_anneal || !cpu);
     assert_eq!(
         engine.uses_subgroups(),
         rows && !disable_subgroups
@@ -248,10 +252,9 @@ fn check_anneal(anneal: AnnealChoice, disable_subgroups: bool, disable_int64: bo
                 .subgroup_ops
                 .contains(&"shuffle_relative")
     );
-    // Also a size one pixel past the rows kernel's 56-column, 16-row block,
-    // and for the tiles kernel's stores (16-column tiles) a width of 4 mod 8
-    // over three tiles (one store a quad) and one of 0 mod 8 whose last tile
-    // has one pair of quads in the image and one outside (`PAIRS`).
+    // Also a size one pixel past the rows path's 56-column, 16-row block,
+    // and for the tiles path's stores (16-column tiles) a width of 4 mod 8
+    // over three tiles and one of 0 mod 8 whose last tile is half outside.
     for (w, h) in SIZES.into_iter().chain([(57, 17), (44, 9), (72, 9)]) {
         for k_max in [1, 2, 7, 20] {
             let params = Params {
@@ -290,52 +293,25 @@ fn check_anneal(anneal: AnnealChoice, disable_subgroups: bool, disable_int64: bo
 }
 
 #[test]
-fn anneal_matches_reference_tiles_kernel() {
-    check_anneal(
-        AnnealChoice::Tiles,
-        false,
-        false,
-        "anneal_matches_reference_tiles_kernel",
-    );
-}
-
-#[test]
-fn anneal_matches_reference_tiles_kernel_without_int64() {
-    check_anneal(
-        AnnealChoice::Tiles,
-        false,
-        true,
-        "anneal_matches_reference_tiles_kernel_without_int64",
-    );
+fn anneal_matches_reference_device_kernel() {
+    check_anneal(false, false, "anneal_matches_reference_device_kernel");
 }
 
 #[test]
 fn anneal_matches_reference_rows_subgroup_kernel() {
-    check_anneal(
-        AnnealChoice::Rows,
-        false,
-        false,
-        "anneal_matches_reference_subgroup_path",
-    );
+    check_anneal(true, false, "anneal_matches_reference_subgroup_path");
 }
 
 #[test]
 fn anneal_matches_reference_rows_portable_kernel() {
-    check_anneal(
-        AnnealChoice::Rows,
-        true,
-        false,
-        "anneal_matches_reference_portable_path",
-    );
+    check_anneal(true, true, "anneal_matches_reference_portable_path");
 }
 
 #[test]
 fn learn_matches_reference() {
     let mut rng = Rng::new(seed("learn_matches_reference"));
-    // With and without the INT64 variants (64-bit stores), where the
-    // device has them, and learning as on a GPU (replace4 after learn4).
-    let [with, without] = common::int64_engines();
-    for engine in [with, without, common::gpu_learning_engine()] {
+    // The device's learning, and learning as on a GPU (replace after learn).
+    for engine in [common::engine(), common::gpu_learning_engine()] {
         for (w, h) in SIZES {
             for frame_index in [0u64, 50] {
                 let params = Params {
@@ -417,7 +393,7 @@ fn learn_matches_reference() {
 
 /// The tests whose shaders or dispatch shapes depend on the subgroup
 /// size (the tiles kernel's workgroup, the rows kernel's shuffles,
-/// learn4's walk and its grid under llvmpipe's loop limit), rerun in child
+/// learn's walk and its grid under llvmpipe's loop limit), rerun in child
 /// processes of this test binary where llvmpipe is 4 and 16 lanes wide
 /// instead of 8 ([`common::rerun_at_llvmpipe_widths`]). Otherwise CI would
 /// see one subgroup size.
@@ -456,8 +432,8 @@ fn learn_replaces_every_quad_of_a_full_model() {
     check_full_replacement(false);
 }
 
-/// The same through the GPU's learning (replace4's fixed grid walking one
-/// list), which on a CPU device runs only with `gpu_learning`.
+/// The same through the GPU's learning (replace's fixed grid walking one
+/// list), which a CPU device runs only when the test forces it.
 #[test]
 fn learn_replaces_every_quad_of_a_full_model_gpu_learning() {
     check_full_replacement(true);
@@ -503,7 +479,7 @@ fn check_full_replacement(gpu_learning: bool) {
     s.write_buffer(Buf::Mask, &to_bytes_u32(&known)).unwrap();
     s.fill_buffer(s.output_buffer(), POISON).unwrap();
     s.run_stages(&[Stage::Learn]).unwrap();
-    // One count per list: per learn4 workgroup on a CPU device, one on a
+    // One count per list: per learn workgroup on a CPU device, one on a
     // GPU and with gpu_learning.
     let counts = s.read_buffer(Buf::ReplaceCount).unwrap();
     let lists = counts.len() / 4;
@@ -518,7 +494,7 @@ fn check_full_replacement(gpu_learning: bool) {
     let out = f32s(&s.read_buffer(s.output_buffer()).unwrap())[..n].to_vec();
     let mode = learn::FrameLearning::for_frame(&params, 1_000);
     let want_out = learn::learn(&frame, &pb, &aux, &known, &mut model, &params, mode);
-    // Every output pixel, which learn4 writes in runs on a CPU device.
+    // Every output pixel, which learn writes in runs on a CPU device.
     assert_close("1920x1080: calibrated output", &out, &want_out, TOL);
     let wrong = (0..n * k)
         .filter(|&j| got.protos[j] != model.protos[j])

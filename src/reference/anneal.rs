@@ -1,5 +1,5 @@
 //! Stage 3: spatial coherence by deterministic annealing
-//! (shader `glsl/anneal.glsl`, built as `anneal.comp` and `anneal_portable.comp`).
+//! (shader `glsl/anneal.comp`: its rows path and its tiles path).
 //!
 //! E(s) = w_stat·Σ_n (s(n) − stat(n))² + w_spat·Σ_{coupled {n,m}} (s(n) − s(m))²
 //! over the 4-neighborhood, each unordered pair once. With the others fixed,

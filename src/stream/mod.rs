@@ -8,6 +8,8 @@
 //! frame plan (its push constants change with the frame index) and
 //! submitted.
 
+mod hooks;
+mod model;
 mod pack;
 mod record;
 mod resources;
@@ -16,16 +18,15 @@ mod ring;
 use std::sync::Arc;
 
 use ash::vk;
-use gpu_allocator::MemoryLocation;
 
 pub use pack::{pack_rgba_row, FrameInput, PixelFormat};
 
 use crate::context::Context;
 use crate::error::{Error, Result};
 use crate::kernels::Buf;
-use crate::layout::{self, Model};
+
 use crate::params::{FrameLearning, Params};
-use crate::plan::{final_route, replace_lists, Geometry, Io, Plan, PlanSpec};
+use crate::plan::{replace_lists, Geometry, Io, Plan, PlanSpec};
 use crate::profile::tile_rows;
 use crate::vk::memory::Buffer;
 use record::FrameArgs;
@@ -65,7 +66,6 @@ pub struct Timings {
     /// From the first to the last timestamp.
     pub total_ms: f64,
 }
-
 
 /// What [`Stream::wait_output`] returns besides the map.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -180,10 +180,17 @@ impl Stream {
             height,
             k: params.k,
             k_max: params.k_max,
-            tile_rows: tile_rows(width, height, profile.anneal.workgroup(), profile.cpu_threads),
+            tile_rows: tile_rows(
+                width,
+                height,
+                profile.anneal.workgroup(),
+                profile.cpu_threads,
+            ),
             max_groups: limits,
         };
-        let groups = profile.anneal.groups(width, height, geometry.tile_rows, limits);
+        let groups = profile
+            .anneal
+            .groups(width, height, geometry.tile_rows, limits);
         if groups.iter().zip(&limits).any(|(g, max)| g > max) {
             return Err(bad(format!(
                 "the annealing dispatch needs {groups:?} workgroups, over the device's \
@@ -466,7 +473,6 @@ impl Stream {
         Ok(())
     }
 
-
     /// Records one frame into the caller's command buffer, on an engine
     /// made with [`crate::Engine::from_external`] (or any engine).
     ///
@@ -523,56 +529,6 @@ impl Stream {
         Ok(())
     }
 
-    /// Runs some stages on whatever the buffers hold (for stage tests):
-    /// `Stage::Learn` learns in the mode of the current frame index and
-    /// applies its weight update at once; no upload or readback happens,
-    /// and the frame counter does not move.
-    #[doc(hidden)]
-    pub fn run_stages(&mut self, stages: &[Stage]) -> Result<Option<Timings>> {
-        self.idle()?;
-        self.apply_deferred()?;
-        let slot = self.next_slot();
-        let spec = PlanSpec {
-            io: Io::None,
-            edges: stages.contains(&Stage::Edges),
-            classify: stages.contains(&Stage::Classify),
-            anneal: stages.contains(&Stage::Anneal),
-            learn: stages.contains(&Stage::Learn),
-            learn_now: true,
-        };
-        let plan = Plan::build(&self.ctx.profile, &self.geometry, spec);
-        let args = FrameArgs {
-            slot,
-            io: Io::None,
-            mode: FrameLearning::for_frame(&self.params, self.frame_index),
-            deferred: None,
-            mask: false,
-            timestamps: true,
-            input: None,
-            output: None,
-        };
-        self.rerecord(|s, cb| {
-            // SAFETY: `cb` is recording on this stream's device.
-            unsafe { s.record(cb, &plan, &args) }
-        })?;
-        self.submit_cmd()?;
-        self.wait_cmd()?;
-        self.read_timestamps(slot)
-    }
-
-    /// The buffer holding the final p(b) after annealing.
-    #[doc(hidden)]
-    pub fn final_state(&self) -> Buf {
-        final_route(self.anneal_dispatches()).1
-    }
-
-    /// The buffer learning writes p(obstacle) into (the state buffer that
-    /// annealing no longer needs) when it does not write a readback buffer.
-    #[doc(hidden)]
-    pub fn output_buffer(&self) -> Buf {
-        final_route(self.anneal_dispatches()).2
-    }
-
     /// Applies the last frame's deferred weight update now, in a submission
     /// of its own (before the model is read or stages run alone).
     fn apply_deferred(&mut self) -> Result<()> {
@@ -596,144 +552,6 @@ impl Stream {
         })?;
         self.submit_cmd()?;
         self.wait_cmd()?;
-        self.deferred = None;
-        Ok(())
-    }
-
-    /// Fills a device buffer with a repeated 32-bit pattern (tests poison
-    /// outputs with 0xFFFF_FFFF, a NaN, before a dispatch).
-    #[doc(hidden)]
-    pub fn fill_buffer(&mut self, b: Buf, pattern: u32) -> Result<()> {
-        let dst = self.bufs[b as usize].buffer;
-        self.one_off(|d, cb| {
-            // SAFETY: recording command buffer, valid buffer.
-            unsafe { d.cmd_fill_buffer(cb, dst, 0, vk::WHOLE_SIZE, pattern) }
-        })
-    }
-
-    /// Copies `bytes` into the start of a device buffer (tests).
-    #[doc(hidden)]
-    pub fn write_buffer(&mut self, b: Buf, bytes: &[u8]) -> Result<()> {
-        let size = self.bufs[b as usize].size;
-        if bytes.len() as u64 > size {
-            return Err(Error::BufferLength {
-                what: "buffer contents",
-                expected: size as usize,
-                got: bytes.len(),
-            });
-        }
-        if bytes.is_empty() {
-            return Ok(());
-        }
-        let ctx = self.ctx.clone();
-        let mut staging = {
-            let mut alloc = ctx.allocator();
-            Buffer::new(
-                &ctx.device,
-                &mut alloc,
-                "upload staging",
-                bytes.len() as u64,
-                vk::BufferUsageFlags::TRANSFER_SRC,
-                MemoryLocation::CpuToGpu,
-            )?
-        };
-        if let Some(m) = staging.mapped_mut() {
-            m[..bytes.len()].copy_from_slice(bytes);
-        }
-        let (src, dst, n) = (
-            staging.buffer,
-            self.bufs[b as usize].buffer,
-            bytes.len() as u64,
-        );
-        let r = self.one_off(|d, cb| {
-            let region = [vk::BufferCopy::default().size(n)];
-            // SAFETY: recording command buffer, valid buffers.
-            unsafe { d.cmd_copy_buffer(cb, src, dst, &region) }
-        });
-        staging.destroy(&ctx.device, &mut ctx.allocator());
-        r
-    }
-
-    /// Reads a whole device buffer back (tests).
-    #[doc(hidden)]
-    pub fn read_buffer(&mut self, b: Buf) -> Result<Vec<u8>> {
-        let size = self.bufs[b as usize].size;
-        let ctx = self.ctx.clone();
-        let mut staging = {
-            let mut alloc = ctx.allocator();
-            Buffer::new(
-                &ctx.device,
-                &mut alloc,
-                "readback staging",
-                size,
-                vk::BufferUsageFlags::TRANSFER_DST,
-                MemoryLocation::GpuToCpu,
-            )?
-        };
-        let (src, dst) = (self.bufs[b as usize].buffer, staging.buffer);
-        let r = self.one_off(|d, cb| {
-            let region = [vk::BufferCopy::default().size(size)];
-            // SAFETY: recording command buffer, valid buffers.
-            unsafe { d.cmd_copy_buffer(cb, src, dst, &region) }
-        });
-        let out = r.map(|()| staging.mapped().map(<[u8]>::to_vec).unwrap_or_default());
-        staging.destroy(&ctx.device, &mut ctx.allocator());
-        out
-    }
-
-    /// Empties the model: every prototype slot free, every weight 0, frame
-    /// counter 0.
-    pub fn clear_model(&mut self) -> Result<()> {
-        self.fill_buffer(Buf::Protos, 0)?;
-        self.fill_buffer(Buf::Weights, 0)?;
-        self.fill_buffer(Buf::Slots, 0)?;
-        self.deferred = None;
-        self.frame_index = 0;
-        Ok(())
-    }
-
-    /// Reads the model (prototypes and weights) back from the GPU, in the
-    /// reference's layout (prototype-major over all pixels). The last
-    /// frame's weight update, which learning leaves to the next frame's
-    /// classification, is applied first (one submission), so the model is
-    /// the reference's after that frame.
-    pub fn model(&mut self) -> Result<Model> {
-        self.apply_deferred()?;
-        let (n, k) = (self.npix(), self.params.k as usize);
-        let protos = layout::from_device(&layout::words(&self.read_buffer(Buf::Protos)?), k, n);
-        let weights = layout::from_device(&layout::words(&self.read_buffer(Buf::Weights)?), k, n)
-            .into_iter()
-            .map(f32::from_bits)
-            .collect();
-        Ok(Model {
-            npix: n,
-            k,
-            protos,
-            weights,
-        })
-    }
-
-    /// Replaces the model on the GPU.
-    pub fn set_model(&mut self, model: &Model) -> Result<()> {
-        let (n, k) = (self.npix(), self.params.k as usize);
-        if model.npix != n
-            || model.k != k
-            || model.protos.len() != n * k
-            || model.weights.len() != n * k
-        {
-            return Err(Error::BufferLength {
-                what: "model",
-                expected: n * k,
-                got: model.protos.len().min(model.weights.len()),
-            });
-        }
-        let weights: Vec<u32> = model.weights.iter().map(|w| w.to_bits()).collect();
-        let p = layout::bytes(&layout::to_device(&model.protos, k, n));
-        let w = layout::bytes(&layout::to_device(&weights, k, n));
-        self.write_buffer(Buf::Protos, &p)?;
-        self.write_buffer(Buf::Weights, &w)?;
-        self.write_buffer(Buf::Slots, &layout::slots_in_use(model))?;
-        // The model is replaced whole: the last frame's update is moot.
         self.deferred = None;
         Ok(())
     }

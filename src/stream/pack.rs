@@ -95,7 +95,6 @@ impl PixelFormat {
     }
 }
 
-
 /// Checks `input` against a `w` × `h` stream: stride, length and mask.
 pub(crate) fn check_input(input: &FrameInput<'_>, w: usize, h: usize) -> Result<()> {
     let row = w * input.format.bytes_per_pixel();
@@ -129,10 +128,20 @@ pub(crate) fn check_input(input: &FrameInput<'_>, w: usize, h: usize) -> Result<
 /// Packs a checked `input` of width `w` into `frame` (RGBA8, `4·w·h`
 /// bytes) and its mask into `mask` (one bit per pixel); without a mask,
 /// clears `mask` if `clear_mask` (else the device clears it).
-pub(crate) fn pack_frame(input: &FrameInput<'_>, w: usize, frame: &mut [u8], mask: &mut [u8], clear_mask: bool) {
+pub(crate) fn pack_frame(
+    input: &FrameInput<'_>,
+    w: usize,
+    frame: &mut [u8],
+    mask: &mut [u8],
+    clear_mask: bool,
+) {
     let (bpp, stride) = (input.format.bytes_per_pixel(), input.stride);
     for (y, drow) in frame.chunks_exact_mut(4 * w).enumerate() {
-        pack_rgba_row(input.format, drow, &input.data[y * stride..y * stride + w * bpp]);
+        pack_rgba_row(
+            input.format,
+            drow,
+            &input.data[y * stride..y * stride + w * bpp],
+        );
     }
     if let Some(known) = input.known {
         for (word, px) in mask.chunks_exact_mut(4).zip(known.chunks(32)) {

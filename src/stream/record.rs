@@ -82,7 +82,12 @@ impl Stream {
     /// # Safety
     /// `cb` must be recording on this stream's device; the buffers of
     /// `a.input` and `a.output` must be valid and large enough.
-    pub(super) unsafe fn record(&self, cb: vk::CommandBuffer, plan: &Plan, a: &FrameArgs) -> Result<()> {
+    pub(super) unsafe fn record(
+        &self,
+        cb: vk::CommandBuffer,
+        plan: &Plan,
+        a: &FrameArgs,
+    ) -> Result<()> {
         let ctx = &self.ctx;
         let d = &ctx.device;
         let s2 = &ctx.sync2;
@@ -134,8 +139,21 @@ impl Stream {
                         let push = self.push_of(push, a);
                         let compute = vk::PipelineBindPoint::COMPUTE;
                         d.cmd_bind_pipeline(cb, compute, pipeline);
-                        d.cmd_bind_descriptor_sets(cb, compute, layout, 0, &[sets[route as usize]], &[]);
-                        d.cmd_push_constants(cb, layout, vk::ShaderStageFlags::COMPUTE, 0, push.bytes());
+                        d.cmd_bind_descriptor_sets(
+                            cb,
+                            compute,
+                            layout,
+                            0,
+                            &[sets[route as usize]],
+                            &[],
+                        );
+                        d.cmd_push_constants(
+                            cb,
+                            layout,
+                            vk::ShaderStageFlags::COMPUTE,
+                            0,
+                            push.bytes(),
+                        );
                         d.cmd_dispatch(cb, x, y, z);
                     }
                     Op::Readback(b) => {

@@ -70,7 +70,8 @@ impl Slot {
 }
 
 /// The views a direct-frames slot makes of its own frame and mask buffers.
-pub(super) const SLOT_VIEWS: [(Buf, vk::Format); 3] = [(Buf::Frame, U1), (Buf::Mask, U1), (Buf::Frame, U4)];
+pub(super) const SLOT_VIEWS: [(Buf, vk::Format); 3] =
+    [(Buf::Frame, U1), (Buf::Mask, U1), (Buf::Frame, U4)];
 
 const U1: vk::Format = vk::Format::R32_UINT;
 const F1: vk::Format = vk::Format::R32_SFLOAT;

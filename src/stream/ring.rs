@@ -99,7 +99,10 @@ impl Stream {
     }
 
     /// Runs `f` in a one-off submission ordered after all earlier work.
-    pub(super) fn one_off(&mut self, f: impl FnOnce(&ash::Device, vk::CommandBuffer)) -> Result<()> {
+    pub(super) fn one_off(
+        &mut self,
+        f: impl FnOnce(&ash::Device, vk::CommandBuffer),
+    ) -> Result<()> {
         self.idle()?;
         self.rerecord(|s, cb| {
             let (d, sync2) = (&s.ctx.device, &s.ctx.sync2);

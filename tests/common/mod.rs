@@ -4,6 +4,7 @@
 //! `validation_canary_records_errors`), and a small deterministic RNG.
 #![allow(dead_code)]
 
+use riskseg::testing::{self, GpuPaths};
 use riskseg::{Engine, EngineConfig};
 
 /// The subgroup size a child test run must see (set by the parent).
@@ -17,20 +18,22 @@ pub fn engine() -> Engine {
 
 /// As [`engine`], optionally forcing the portable (no-subgroup) path.
 pub fn engine_with(disable_subgroups: bool) -> Engine {
-    engine_config(EngineConfig {
-        disable_subgroups,
-        ..EngineConfig::validated()
-    })
+    let mut config = EngineConfig::validated();
+    config.disable_subgroups = disable_subgroups;
+    engine_config(config)
 }
 
 /// As [`engine`], with `config` (validation is added).
 pub fn engine_config(config: EngineConfig) -> Engine {
-    let config = EngineConfig {
-        validation: true,
-        sync_validation: true,
-        ..config
-    };
-    match Engine::new(&config) {
+    engine_paths(config, GpuPaths::default())
+}
+
+/// As [`engine_config`], forcing the GPU paths `paths` on any device
+/// (`riskseg::testing`): on lavapipe, what a GPU runs.
+pub fn engine_paths(mut config: EngineConfig, paths: GpuPaths) -> Engine {
+    config.validation = true;
+    config.sync_validation = true;
+    match testing::engine_with_gpu_paths(&config, paths) {
         Ok(e) => {
             assert!(e.validation(), "validation layer not active");
             // A parent test that reran this binary at another llvmpipe
@@ -40,43 +43,46 @@ pub fn engine_config(config: EngineConfig) -> Engine {
                 let got = e.device_info().subgroup_size.to_string();
                 assert_eq!(got, lanes, "subgroup size in the child run");
             }
+            let (got, _) = testing::paths(&e);
+            let forced = |want: bool, have: bool| !want || have;
+            assert!(
+                forced(paths.rows_anneal, got.rows_anneal)
+                    && forced(paths.replace_pass, got.replace_pass)
+                    && forced(paths.staging_copies, got.staging_copies),
+                "forced paths {paths:?}, engine runs {got:?}"
+            );
             e
         }
         Err(e) => panic!("no Vulkan device for tests (install mesa-vulkan-drivers): {e}"),
     }
 }
 
-/// An engine that learns as on a GPU even on a CPU device
-/// (`EngineConfig::gpu_learning`): learn4 one invocation per quad, then
-/// replace4's grid over one replacement list.
+/// An engine that learns as on a GPU even on a CPU device: learn one
+/// invocation per quad, then replace's grid over one replacement list.
 pub fn gpu_learning_engine() -> Engine {
-    engine_config(EngineConfig {
-        gpu_learning: true,
-        ..EngineConfig::validated()
-    })
+    engine_paths(
+        EngineConfig::validated(),
+        GpuPaths {
+            replace_pass: true,
+            ..GpuPaths::default()
+        },
+    )
 }
 
-/// Engines on the default device: with the INT64 shader variants (64-bit
-/// stores) where the device has them, and without. On a CPU device
-/// (lavapipe, CI) the first must have them, so that both variants are
-/// tested.
-pub fn int64_engines() -> [Engine; 2] {
-    let with = engine();
-    assert_int64(&with, true);
-    let without = engine_config(EngineConfig {
-        disable_int64: true,
-        ..EngineConfig::validated()
-    });
-    assert_int64(&without, false);
-    [with, without]
-}
-
-/// Checks that `engine` uses the INT64 variants if `wanted` (always on a
-/// CPU device, whose driver has shaderInt64) and not otherwise.
-pub fn assert_int64(engine: &Engine, wanted: bool) {
-    if !wanted || engine.device_info().device_type == "CPU" {
-        assert_eq!(engine.uses_int64(), wanted, "INT64 variants in use");
-    }
+/// An engine that runs every GPU path on any device: the annealing
+/// kernel's rows path (with subgroup shuffles unless `disable_subgroups`),
+/// learn then replace, staging copies.
+pub fn gpu_engine(disable_subgroups: bool) -> Engine {
+    let mut config = EngineConfig::validated();
+    config.disable_subgroups = disable_subgroups;
+    engine_paths(
+        config,
+        GpuPaths {
+            rows_anneal: true,
+            replace_pass: true,
+            staging_copies: true,
+        },
+    )
 }
 
 /// Reruns `tests` (exact names) of the calling test binary in child
@@ -86,7 +92,7 @@ pub fn assert_int64(engine: &Engine, wanted: bool) {
 /// child engine asserts that width ([`LANES_VAR`]), and every test must
 /// pass. The children run without Mesa's on-disk shader cache: Mesa 25.0's
 /// lavapipe does not key it on the width, so code compiled at one width
-/// would later run at another, with wrong results (session 19). The
+/// would later run at another, with wrong results. The
 /// variable sets only llvmpipe's width, so on another default device this
 /// says so and returns: there the tests run at that device's own
 /// subgroup size.

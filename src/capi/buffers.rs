@@ -1,0 +1,213 @@
+//! Checking and borrowing the caller's frame buffers: strided input and
+//! output images, `riskseg_frame` and `riskseg_frame_info`.
+
+use std::ffi::c_void;
+
+use super::status::{riskseg_status, Fail};
+use super::types::*;
+use super::StreamState;
+use crate::{FrameInput, FrameOutput, PixelFormat, Stream};
+
+/// The bytes a strided image of `height` rows of `row` bytes spans.
+fn extent(stride: usize, row: usize, height: u32, what: &str) -> Result<usize, Fail> {
+    if stride < row {
+        return Err(Fail::new(
+            riskseg_status::InvalidStride,
+            format!("{what} stride {stride} is smaller than one row of {row} bytes"),
+        ));
+    }
+    (height as usize - 1)
+        .checked_mul(stride)
+        .and_then(|n| n.checked_add(row))
+        .filter(|&n| n <= isize::MAX as usize)
+        .ok_or_else(|| {
+            Fail::new(
+                riskseg_status::InvalidStride,
+                format!("{what} stride {stride} times {height} rows overflows the address space"),
+            )
+        })
+}
+
+/// Borrows the caller's input frame after checking its layout.
+///
+/// # Safety
+/// `pixels` is NULL or readable for the frame's extent.
+pub(super) unsafe fn input<'a>(
+    s: &Stream,
+    pixels: *const c_void,
+    stride: usize,
+    format: RawPixelFormat,
+) -> Result<(&'a [u8], PixelFormat), Fail> {
+    let format = pixel_format(format)?;
+    if pixels.is_null() {
+        return Err(Fail::null("pixels"));
+    }
+    let row = s.width() as usize * format.bytes_per_pixel();
+    let len = extent(stride, row, s.height(), "input")?;
+    // SAFETY: the caller's contract.
+    Ok((
+        unsafe { std::slice::from_raw_parts(pixels as *const u8, len) },
+        format,
+    ))
+}
+
+/// Where and how a frame's p(obstacle) goes.
+pub(super) struct Output {
+    ptr: *mut u8,
+    stride: usize,
+    ty: riskseg_output_type,
+}
+
+impl Output {
+    pub(super) fn new(
+        s: &Stream,
+        out: *mut c_void,
+        stride: usize,
+        ty: RawOutputType,
+    ) -> Result<Output, Fail> {
+        let ty = output_type(ty)?;
+        if out.is_null() {
+            return Err(Fail::null("out"));
+        }
+        extent(
+            stride,
+            s.width() as usize * ty.bytes(),
+            s.height(),
+            "output",
+        )?;
+        Ok(Output {
+            ptr: out as *mut u8,
+            stride,
+            ty,
+        })
+    }
+
+    /// A tight, aligned f32 output that the stream can write directly.
+    ///
+    /// # Safety
+    /// The output is writable for its extent.
+    unsafe fn direct<'a>(&self, s: &Stream) -> Option<&'a mut [f32]> {
+        let n = s.width() as usize * s.height() as usize;
+        let tight = self.stride == 4 * s.width() as usize;
+        let aligned = (self.ptr as usize) % align_of::<f32>() == 0;
+        (self.ty == riskseg_output_type::F32 && tight && aligned)
+            // SAFETY: the caller's contract; aligned and `n` floats long.
+            .then(|| unsafe { std::slice::from_raw_parts_mut(self.ptr as *mut f32, n) })
+    }
+
+    /// Writes `p` (tight, row-major) in the output's type and layout.
+    ///
+    /// # Safety
+    /// The output is writable for its extent.
+    unsafe fn write(&self, p: &[f32], width: usize) {
+        for (y, row) in p.chunks_exact(width).enumerate() {
+            // SAFETY: inside the extent checked in `new`.
+            let dst = unsafe { self.ptr.add(y * self.stride) };
+            match self.ty {
+                riskseg_output_type::F32 => {
+                    // SAFETY: `width` floats fit in the row; a byte copy,
+                    // so any alignment is fine.
+                    unsafe {
+                        std::ptr::copy_nonoverlapping(row.as_ptr() as *const u8, dst, 4 * width)
+                    }
+                }
+                riskseg_output_type::U8 => {
+                    for (x, &v) in row.iter().enumerate() {
+                        // NaN maps to 0; the cast saturates.
+                        let b = (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+                        // SAFETY: `x < width` bytes fit in the row.
+                        unsafe { dst.add(x).write(b) };
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Waits for the oldest frame in flight and delivers it.
+///
+/// # Safety
+/// The output is writable for its extent.
+pub(super) unsafe fn finish(st: &mut StreamState, out: &Output) -> Result<FrameOutput, Fail> {
+    // SAFETY: forwarded.
+    Ok(match unsafe { out.direct(&st.stream) } {
+        Some(dst) => st.stream.wait_output(dst)?,
+        None => {
+            let o = st.stream.wait_output(&mut st.scratch)?;
+            // SAFETY: forwarded.
+            unsafe { out.write(&st.scratch, st.stream.width() as usize) };
+            o
+        }
+    })
+}
+
+/// Writes `t` through `timings` unless it is NULL.
+///
+/// # Safety
+/// `timings` is NULL or writable.
+pub(super) unsafe fn put_timings(timings: *mut riskseg_timings, t: Option<crate::Timings>) {
+    if !timings.is_null() {
+        // SAFETY: the caller's contract.
+        unsafe { timings.write_unaligned(riskseg_timings::from_timings(t)) };
+    }
+}
+
+/// Checks a caller's `riskseg_frame_info` (NULL allowed) before anything
+/// is waited for.
+///
+/// # Safety
+/// `info` is NULL or points to a `riskseg_frame_info` whose first two
+/// fields are set.
+pub(super) unsafe fn check_info(info: *mut riskseg_frame_info, what: &str) -> Result<(), Fail> {
+    if info.is_null() {
+        return Ok(());
+    }
+    // SAFETY: the caller's contract.
+    unsafe {
+        check_version(
+            info as *const riskseg_frame_info,
+            what,
+            RISKSEG_FRAME_INFO_VERSION,
+            "set struct_size to sizeof(riskseg_frame_info) and version to \
+             RISKSEG_FRAME_INFO_VERSION",
+        )
+    }?;
+    Ok(())
+}
+
+/// Borrows a caller's `riskseg_frame` as a [`FrameInput`] for stream `s`.
+///
+/// # Safety
+/// `frame` is NULL or a filled `riskseg_frame` whose buffers are readable
+/// for their extents and outlive `'a`.
+pub(super) unsafe fn frame_input<'a>(
+    s: &Stream,
+    frame: *const riskseg_frame,
+    what: &str,
+) -> Result<FrameInput<'a>, Fail> {
+    // SAFETY: the caller's contract.
+    let f = unsafe {
+        check_version(
+            frame,
+            what,
+            RISKSEG_FRAME_VERSION,
+            "fill it with riskseg_frame_default",
+        )
+    }?;
+    // SAFETY: the caller's contract.
+    let (data, format) = unsafe { input(s, f.data, f.stride_bytes, f.format) }?;
+    let known = if f.known_mask.is_null() {
+        None
+    } else {
+        let n = s.width() as usize * s.height() as usize;
+        // SAFETY: the caller's contract: `width * height` bytes.
+        Some(unsafe { std::slice::from_raw_parts(f.known_mask, n) })
+    };
+    Ok(FrameInput {
+        data,
+        stride: f.stride_bytes,
+        format,
+        known,
+        timestamp_ns: f.timestamp_ns,
+    })
+}

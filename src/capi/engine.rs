@@ -1,0 +1,189 @@
+//! Engines: defaults, creation on riskseg's own device or the caller's,
+//! destruction and queries.
+
+use std::ffi::{c_char, CString};
+
+use super::handles::{self, Kind};
+use super::status::{self, guard, riskseg_status, Fail};
+use super::types::*;
+use super::{put, riskseg_engine};
+use crate::Engine;
+
+/// Fills `config` with the defaults (automatic device choice, no
+/// validation), `struct_size` and `version`.
+///
+/// Thread-safe.
+///
+/// # Safety
+/// `config` is NULL or points to a writable `riskseg_engine_config`.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_engine_config_default(
+    config: *mut riskseg_engine_config,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe { put(config, riskseg_engine_config::default_config(), "config") }
+    })
+}
+
+fn new_engine(engine: Engine) -> *mut riskseg_engine {
+    let name = CString::new(engine.device_info().name.replace('\0', " ")).unwrap_or_default();
+    handles::register(Kind::Engine, riskseg_engine { engine, name })
+}
+
+/// Creates an engine on a device riskseg creates and owns. `config` may be
+/// NULL for the defaults. On success `*engine` is the new engine, on
+/// failure NULL.
+///
+/// Thread-safe.
+///
+/// # Safety
+/// `config` is NULL or a filled `riskseg_engine_config` (its `device_name`
+/// NULL or a NUL-terminated string); `engine` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_engine_create(
+    config: *const riskseg_engine_config,
+    engine: *mut *mut riskseg_engine,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe { put(engine, std::ptr::null_mut(), "engine")? };
+        let config = if config.is_null() {
+            riskseg_engine_config::default_config()
+        } else {
+            // SAFETY: the caller's contract.
+            *unsafe {
+                check_version(
+                    config,
+                    "config",
+                    RISKSEG_ENGINE_CONFIG_VERSION,
+                    "fill it with riskseg_engine_config_default",
+                )
+            }?
+        };
+        // SAFETY: the caller's contract on device_name.
+        let config = unsafe { config.to_config() }?;
+        let handle = new_engine(Engine::new(&config)?);
+        // SAFETY: checked writable above.
+        unsafe { engine.write_unaligned(handle) };
+        Ok(())
+    })
+}
+
+/// Creates an engine on the caller's Vulkan device. riskseg owns none of
+/// the objects in `device`: they must outlive the engine and every stream
+/// created from it, and riskseg never destroys them.
+///
+/// Requirements on the caller's device: Vulkan 1.2 or newer;
+/// `storageBuffer8BitAccess` enabled (VkPhysicalDeviceVulkan12Features);
+/// `synchronization2` enabled (VkPhysicalDeviceVulkan13Features, or
+/// VK_KHR_synchronization2 and its feature struct); `queue_family`
+/// supports compute. riskseg submits to `queue` only in
+/// `riskseg_stream_create`, `riskseg_stream_process`,
+/// `riskseg_stream_submit`, `riskseg_stream_submit2`,
+/// `riskseg_engine_process_batch`, `riskseg_stream_save_model` and
+/// `riskseg_stream_load_model`: the caller must not use the queue from
+/// another thread during those calls (Vulkan's external synchronization
+/// of queues). `riskseg_stream_record` never submits.
+///
+/// Thread-safe.
+///
+/// # Safety
+/// `device` is NULL or a filled `riskseg_external_device` whose handles are
+/// valid and belong together; `engine` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_engine_create_external(
+    device: *const riskseg_external_device,
+    engine: *mut *mut riskseg_engine,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe { put(engine, std::ptr::null_mut(), "engine")? };
+        // SAFETY: the caller's contract.
+        let ext = unsafe {
+            check_version(
+                device,
+                "device",
+                RISKSEG_EXTERNAL_DEVICE_VERSION,
+                "set struct_size to sizeof(riskseg_external_device) and version to \
+                 RISKSEG_EXTERNAL_DEVICE_VERSION",
+            )
+        }?
+        .to_external()?;
+        // SAFETY: the caller's contract on the handles.
+        let handle = new_engine(unsafe { Engine::from_external(&ext) }?);
+        // SAFETY: checked writable above.
+        unsafe { engine.write_unaligned(handle) };
+        Ok(())
+    })
+}
+
+/// Destroys an engine. NULL is a no-op. Streams created from it stay
+/// valid: each keeps what it needs of the engine alive, and an owned
+/// device is released with the last of them.
+///
+/// No other call may use this engine during or after this call.
+///
+/// # Safety
+/// `engine` is NULL or a handle from `riskseg_engine_create*` (a destroyed
+/// one is detected as long as its address was not reused).
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_engine_destroy(engine: *mut riskseg_engine) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        drop(unsafe { handles::take(engine, Kind::Engine) }?);
+        Ok(())
+    })
+}
+
+/// Stores the engine's device name in `*name`; the string lives as long as
+/// the engine.
+///
+/// Thread-safe: an engine may be used from several threads at once.
+///
+/// # Safety
+/// `engine` is a live engine; `name` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_engine_device_name(
+    engine: *const riskseg_engine,
+    name: *mut *const c_char,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        let e = unsafe { handles::get(engine, Kind::Engine, "engine") }?;
+        // SAFETY: the caller's contract.
+        unsafe { put(name, e.name.as_ptr(), "name") }
+    })
+}
+
+/// Takes the validation-layer errors recorded so far (engines created with
+/// `validation`) and stores how many in `*count`. When there are some, the
+/// thread's `riskseg_last_error()` holds them, one per line: the one call
+/// that leaves a message on success.
+///
+/// Thread-safe.
+///
+/// # Safety
+/// `engine` is a live engine; `count` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_engine_take_validation_errors(
+    engine: *const riskseg_engine,
+    count: *mut usize,
+) -> riskseg_status {
+    let mut messages = String::new();
+    let status = guard(|| {
+        // SAFETY: the caller's contract.
+        let e = unsafe { handles::get(engine, Kind::Engine, "engine") }?;
+        if count.is_null() {
+            return Err(Fail::null("count"));
+        }
+        let errors = e.engine.take_validation_errors();
+        messages = errors.join("\n");
+        // SAFETY: checked above.
+        unsafe { put(count, errors.len(), "count") }
+    });
+    if status == riskseg_status::Ok && !messages.is_empty() {
+        status::set_last_error(&messages);
+    }
+    status
+}
