@@ -1,5 +1,6 @@
-//! The C API from C. The committed header is what cbindgen makes of
-//! src/capi/; the example (examples/c/detect.c) is built with the system C
+//! The C API from C (that the committed header is what cbindgen makes of
+//! src/capi/ is checked by dev/tests/header.rs). The example
+//! (examples/c/detect.c) is built with the system C
 //! compiler against the shared and the static library, the C tests
 //! (tests/c/) against the shared one; they run on the default device
 //! (lavapipe in CI), and again under valgrind.
@@ -17,36 +18,6 @@ use riskseg::{Engine, EngineConfig, Params};
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// include/riskseg.h as cbindgen generates it now.
-fn generate_header() -> String {
-    let config = cbindgen::Config::from_file(root().join("cbindgen.toml"))
-        .unwrap_or_else(|e| panic!("cbindgen.toml: {e}"));
-    let bindings = cbindgen::Builder::new()
-        .with_config(config)
-        .with_src(root().join("src/capi/mod.rs"))
-        .generate()
-        .unwrap_or_else(|e| panic!("cbindgen: {e}"));
-    let mut out = Vec::new();
-    bindings.write(&mut out);
-    String::from_utf8(out).expect("cbindgen writes UTF-8")
-}
-
-#[test]
-fn header_is_up_to_date() {
-    let path = root().join("include/riskseg.h");
-    let fresh = generate_header();
-    if std::env::var("RISKSEG_BLESS").is_ok_and(|v| v == "1") {
-        std::fs::write(&path, &fresh).expect("write include/riskseg.h");
-        return;
-    }
-    let committed = std::fs::read_to_string(&path).unwrap_or_default();
-    assert!(
-        committed == fresh,
-        "include/riskseg.h is out of date with src/capi/; regenerate it with \
-         `RISKSEG_BLESS=1 cargo test --test c_api header`"
-    );
 }
 
 /// Where the libraries of this build are: cargo builds the crate's cdylib

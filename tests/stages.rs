@@ -400,7 +400,7 @@ fn learn_matches_reference() {
 #[test]
 fn subgroup_size_dependent_stages_at_4_and_16_lanes() {
     common::rerun_at_llvmpipe_widths(&[
-        "anneal_matches_reference_tiles_kernel",
+        "anneal_matches_reference_device_kernel",
         "anneal_matches_reference_rows_subgroup_kernel",
         "learn_matches_reference",
         "learn_replaces_every_quad_of_a_full_model",
