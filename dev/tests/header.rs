@@ -40,4 +40,3 @@ fn header_is_up_to_date() {
          `RISKSEG_BLESS=1 cargo test -p riskseg-dev --test header`"
     );
 }
-
