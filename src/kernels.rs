@@ -135,6 +135,25 @@ pub(crate) struct KernelInfo {
     /// What it may read, and what it may write (read-modify-writes in both).
     pub reads: &'static [Binding],
     pub writes: &'static [Binding],
+    /// How its dispatch is sized (src/plan.rs `groups`).
+    pub grid: Grid,
+}
+
+/// How a kernel's dispatch is sized.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Grid {
+    /// One invocation per 32-pixel word of edge bits.
+    Words,
+    /// One invocation per quad.
+    Quads,
+    /// The annealing path's blocks (rows) or tiles.
+    AnnealBlocks,
+    /// One invocation per quad, or where learning walks the frame (a CPU
+    /// device) the walk's few workgroups.
+    LearnQuads,
+    /// A fixed grid that walks the replacement list: a workgroup per
+    /// workgroup of quads of a first frame, at most 1,024.
+    ReplaceList,
 }
 
 impl Kernel {
@@ -153,6 +172,7 @@ const EDGES: KernelInfo = KernelInfo {
     name: "edges",
     reads: &[b(Buf::Frame)],
     writes: &[b(Buf::Bits)],
+    grid: Grid::Words,
 };
 
 // With FLAG_PENDING it also applies the previous frame's
@@ -168,12 +188,14 @@ const CLASSIFY: KernelInfo = KernelInfo {
         Src,
     ],
     writes: &[b(Buf::Weights), b(Buf::Stat), b(Buf::Aux)],
+    grid: Grid::Quads,
 };
 
 const ANNEAL: KernelInfo = KernelInfo {
     name: "anneal",
     reads: &[Src, b(Buf::Stat), b(Buf::Bits), b(Buf::Mask)],
     writes: &[Dst],
+    grid: Grid::AnnealBlocks,
 };
 
 // Learn also replaces on a CPU device (the walk); the reads and
@@ -200,6 +222,7 @@ const LEARN: KernelInfo = KernelInfo {
         b(Buf::Weights),
         b(Buf::Slots),
     ],
+    grid: Grid::LearnQuads,
 };
 
 const REPLACE: KernelInfo = KernelInfo {
@@ -216,6 +239,7 @@ const REPLACE: KernelInfo = KernelInfo {
         b(Buf::ReplaceCount),
     ],
     writes: &[b(Buf::Aux), b(Buf::Protos), b(Buf::Weights), b(Buf::Slots)],
+    grid: Grid::ReplaceList,
 };
 
 /// One pipeline to build: a kernel's SPIR-V and its specialization

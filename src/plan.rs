@@ -8,7 +8,7 @@
 
 use ash::vk;
 
-use crate::kernels::{Binding, Buf, Kernel};
+use crate::kernels::{Binding, Buf, Grid, Kernel};
 use crate::profile::{learn_groups, AnnealShape, Profile};
 use crate::vk::command::{dispatch_size, Hazard};
 
@@ -183,6 +183,31 @@ pub(crate) fn replace_lists(profile: &Profile, g: &Geometry) -> u32 {
     learn_walk_groups(profile, g).unwrap_or(1)
 }
 
+/// The workgroups of `kernel`'s dispatch for a stream of geometry `g`, as
+/// its registry entry's [`Grid`] says.
+pub(crate) fn groups(kernel: Kernel, profile: &Profile, g: &Geometry) -> [u32; 3] {
+    let grid = |items: u32| {
+        dispatch_size(
+            items,
+            profile.workgroup,
+            profile.dispatch_threads(),
+            g.max_groups,
+        )
+    };
+    match kernel.info().grid {
+        Grid::Words => grid(g.npix().div_ceil(32)),
+        Grid::Quads => grid(g.quads()),
+        Grid::AnnealBlocks => profile
+            .anneal
+            .groups(g.width, g.height, g.tile_rows, g.max_groups),
+        Grid::LearnQuads => match learn_walk_groups(profile, g) {
+            Some(groups) => [groups, 1, 1],
+            None => grid(g.quads()),
+        },
+        Grid::ReplaceList => [g.quads().div_ceil(profile.workgroup).clamp(1, 1024), 1, 1],
+    }
+}
+
 /// A recorded submission's operations.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Plan {
@@ -193,21 +218,18 @@ impl Plan {
     /// The plan of `spec` for a stream of geometry `g` on `profile`.
     pub(crate) fn build(profile: &Profile, g: &Geometry, spec: PlanSpec) -> Plan {
         type St = vk::PipelineStageFlags2;
-        let threads = profile.dispatch_threads();
-        let grid = |items: u32| dispatch_size(items, profile.workgroup, threads, g.max_groups);
         let dispatches = if g.k_max > 0 {
             profile.anneal.dispatches(g.k_max)
         } else {
             0
         };
         let (learn_route, _, out_buf) = final_route(dispatches);
-        let direct = spec.io == Io::Direct;
-        let dispatch = |kernel, route, push, groups| Op::Dispatch {
+        let dispatch = |kernel, route, push| Op::Dispatch {
             kernel,
             wide: false,
             route,
             push,
-            groups,
+            groups: groups(kernel, profile, g),
         };
         let mut ops = vec![Op::Stamp(0, St::TOP_OF_PIPE), Op::PreviousWork];
         if matches!(spec.io, Io::Staged | Io::External) {
@@ -220,30 +242,19 @@ impl Plan {
         ops.push(Op::Stamp(1, St::ALL_TRANSFER));
         // Edges and classification are independent: no barrier between.
         if spec.edges {
-            let words = g.npix().div_ceil(32);
-            ops.push(dispatch(
-                Kernel::Edges,
-                Route::StatToA,
-                PushKind::Frame,
-                grid(words),
-            ));
+            ops.push(dispatch(Kernel::Edges, Route::StatToA, PushKind::Frame));
         }
         ops.push(Op::Stamp(2, St::COMPUTE_SHADER));
+        // Classification's Src is the previous frame's final state, for the
+        // deferred update.
+        let classify = PushKind::Classify { update_only: false };
         if spec.classify {
-            // Its Src is the previous frame's final state, for the deferred
-            // update.
-            let push = PushKind::Classify { update_only: false };
-            ops.push(dispatch(
-                Kernel::Classify,
-                learn_route,
-                push,
-                grid(g.quads()),
-            ));
+            ops.push(dispatch(Kernel::Classify, learn_route, classify));
         }
         ops.push(Op::Stamp(3, St::COMPUTE_SHADER));
-        if spec.anneal && dispatches > 0 {
+        if spec.anneal {
             let shape = profile.anneal;
-            let groups = shape.groups(g.width, g.height, g.tile_rows, g.max_groups);
+            // The tiles path's four-pixel loads and stores.
             let wide = matches!(shape, AnnealShape::Tiles { .. }) && g.width % 4 == 0;
             for n in 0..dispatches {
                 let step0 = n * shape.steps();
@@ -252,15 +263,13 @@ impl Plan {
                     n if n % 2 == 1 => Route::AToB,
                     _ => Route::BToA,
                 };
+                let steps = shape.steps().min(g.k_max - step0);
                 ops.push(Op::Dispatch {
                     kernel: Kernel::Anneal,
                     wide,
                     route,
-                    push: PushKind::Anneal {
-                        step0,
-                        steps: shape.steps().min(g.k_max - step0),
-                    },
-                    groups,
+                    push: PushKind::Anneal { step0, steps },
+                    groups: groups(Kernel::Anneal, profile, g),
                 });
             }
         }
@@ -268,44 +277,17 @@ impl Plan {
         if spec.learn {
             // Direct frames: learning writes the output into the readback
             // buffer.
-            let route = if direct {
+            let route = if spec.io == Io::Direct {
                 Route::FinalToReadback
             } else {
                 learn_route
             };
-            match learn_walk_groups(profile, g) {
-                Some(groups) => ops.push(dispatch(
-                    Kernel::Learn,
-                    route,
-                    PushKind::Frame,
-                    [groups, 1, 1],
-                )),
-                None => {
-                    ops.push(dispatch(
-                        Kernel::Learn,
-                        route,
-                        PushKind::Frame,
-                        grid(g.quads()),
-                    ));
-                    // A fixed grid walks the list: enough for every quad of
-                    // a first frame, capped.
-                    let groups = g.quads().div_ceil(profile.workgroup).clamp(1, 1024);
-                    ops.push(dispatch(
-                        Kernel::Replace,
-                        route,
-                        PushKind::Frame,
-                        [groups, 1, 1],
-                    ));
-                }
+            ops.push(dispatch(Kernel::Learn, route, PushKind::Frame));
+            if !profile.walk_learning {
+                ops.push(dispatch(Kernel::Replace, route, PushKind::Frame));
             }
             if spec.learn_now {
-                let push = PushKind::FlushThis;
-                ops.push(dispatch(
-                    Kernel::Classify,
-                    learn_route,
-                    push,
-                    grid(g.quads()),
-                ));
+                ops.push(dispatch(Kernel::Classify, learn_route, PushKind::FlushThis));
             }
         }
         ops.push(Op::Stamp(5, St::COMPUTE_SHADER));
@@ -327,7 +309,6 @@ impl Plan {
     /// The previous frame's deferred weight update alone (before the model
     /// is read, or stages run alone).
     pub(crate) fn flush(profile: &Profile, g: &Geometry) -> Plan {
-        let threads = profile.dispatch_threads();
         let dispatches = if g.k_max > 0 {
             profile.anneal.dispatches(g.k_max)
         } else {
@@ -340,7 +321,7 @@ impl Plan {
                 wide: false,
                 route: final_route(dispatches).0,
                 push: PushKind::Classify { update_only: true },
-                groups: dispatch_size(g.quads(), profile.workgroup, threads, g.max_groups),
+                groups: groups(Kernel::Classify, profile, g),
             },
         ];
         Plan {
