@@ -5,6 +5,7 @@
 mod cli;
 mod eval;
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -168,8 +169,39 @@ struct EvalArgs {
     plot: Option<PathBuf>,
 }
 
+/// Parses the command line; help and version go through the stdout writer
+/// (a closed or full stdout is then handled as for any other output).
+fn parse() -> Result<Cli, ExitCode> {
+    match Cli::try_parse() {
+        Ok(cli) => Ok(cli),
+        Err(e) if e.use_stderr() => {
+            let _ = e.print();
+            Err(ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2)))
+        }
+        Err(e) => {
+            let styled = e.render();
+            let text = if std::io::stdout().is_terminal() {
+                styled.ansi().to_string()
+            } else {
+                styled.to_string()
+            };
+            match cli::stdout::print(&text) {
+                Ok(()) => Err(ExitCode::SUCCESS),
+                Err(_) if cli::stdout::closed() => Err(ExitCode::from(cli::stdout::CLOSED_STATUS)),
+                Err(err) => {
+                    cli::stdout::error(&err.to_string());
+                    Err(ExitCode::FAILURE)
+                }
+            }
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match parse() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     let result = match cli.command {
         Command::Run(a) => cli::run::cmd_run(&cli::run::RunOptions {
             input: a.input,
@@ -211,11 +243,15 @@ fn main() -> ExitCode {
         .map(|()| true),
         Command::Devices { json } => cli::devices::cmd_devices(json).map(|()| true),
     };
+    if cli::stdout::closed() {
+        // Its reader is gone: nothing more to say, to anyone.
+        return ExitCode::from(cli::stdout::CLOSED_STATUS);
+    }
     match result {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::FAILURE,
         Err(e) => {
-            eprintln!("riskseg: error: {e}");
+            cli::stdout::error(&e.to_string());
             ExitCode::FAILURE
         }
     }

@@ -93,10 +93,7 @@ fn corrupt_jpeg_data_is_an_error() {
     let dir = scratch("h30_02");
     let original = fs::read(sample().join("input/in000404.jpg")).unwrap();
     // The scan's bytes, past the headers.
-    let sos = original
-        .windows(2)
-        .position(|w| w == [0xFF, 0xDA])
-        .unwrap();
+    let sos = original.windows(2).position(|w| w == [0xFF, 0xDA]).unwrap();
     let body = sos + 20..original.len() - 2;
     let cases: Vec<(&str, Vec<u8>)> = vec![
         // An end-of-image marker in the middle of the image data.
@@ -219,7 +216,10 @@ fn a_closed_stdout_ends_the_command_quietly() {
 fn a_full_stdout_is_a_one_line_error() {
     let dir = scratch("h30_06");
     for args in stdout_commands(&dir) {
-        let full = fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+        let full = fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
         let o = riskseg()
             .args(&args)
             .stdout(full)
@@ -270,7 +270,12 @@ fn an_output_folder_in_the_input_is_refused() {
     let frames = dir.join("frames");
     fs::create_dir_all(&frames).unwrap();
     for n in 1..=3 {
-        write_frame(&frames.join(format!("prob{n:06}.png")), 16, 12, (n * 60) as u8);
+        write_frame(
+            &frames.join(format!("prob{n:06}.png")),
+            16,
+            12,
+            (n * 60) as u8,
+        );
     }
     let before: Vec<Vec<u8>> = (1..=3)
         .map(|n| fs::read(frames.join(format!("prob{n:06}.png"))).unwrap())
@@ -512,12 +517,26 @@ fn messages_name_the_source_in_the_users_terms() {
     fs::write(frames.join("f2.png"), &png).unwrap();
     // A model file with one damaged byte.
     let model = dir.join("m.rsm");
-    ok(&["run", s(&frames), "--out", s(&out), "--save-model", s(&model)]);
+    ok(&[
+        "run",
+        s(&frames),
+        "--out",
+        s(&out),
+        "--save-model",
+        s(&model),
+    ]);
     let mut m = fs::read(&model).unwrap();
     let at = m.len() - 20;
     m[at] ^= 1;
     fs::write(&model, &m).unwrap();
-    let o = run(&["run", s(&frames), "--out", s(&out), "--load-model", s(&model)]);
+    let o = run(&[
+        "run",
+        s(&frames),
+        "--out",
+        s(&out),
+        "--load-model",
+        s(&model),
+    ]);
     assert_one_line_error(&o, &["--load-model", "m.rsm", "checksum"]);
     let (_, err) = texts(&o);
     assert!(!err.contains("file file"), "{err}");
@@ -543,10 +562,7 @@ fn frames_too_large_for_the_device_say_so() {
     }
     let out = dir.join("out");
     let o = run(&["run", s(&frames), "--out", s(&out)]);
-    assert_one_line_error(
-        &o,
-        &["big.png", "16000x12000", "too large for this device"],
-    );
+    assert_one_line_error(&o, &["big.png", "16000x12000", "too large for this device"]);
     let (_, err) = texts(&o);
     assert!(!err.contains("Memory limit"), "{err}");
     assert!(!err.contains("maxStorageBufferRange"), "{err}");
@@ -592,7 +608,10 @@ fn a_rerun_over_another_runs_outputs_warns_and_clean_empties() {
     let (_, err) = texts(&o);
     assert!(o.status.success(), "{err}");
     assert!(err.starts_with("riskseg: warning: "), "{err}");
-    assert!(err.contains("another run") && err.contains("--clean"), "{err}");
+    assert!(
+        err.contains("another run") && err.contains("--clean"),
+        "{err}"
+    );
     assert!(out.join("prob000401.png").exists(), "warned, not removed");
     // --clean removes the run's own kinds of files, and only those.
     fs::write(out.join("notes.txt"), "keep").unwrap();
@@ -672,8 +691,23 @@ fn a_model_frame_counter_out_of_range_is_refused() {
     file.frame_index = u64::MAX;
     riskseg::model_file::write_model_file(&model, &file).unwrap();
     let out = dir.join("out2");
-    let o = run(&["run", s(&frames), "--out", s(&out), "--load-model", s(&model)]);
-    assert_one_line_error(&o, &["--load-model", "m.rsm", "frame counter", "18446744073709551615"]);
+    let o = run(&[
+        "run",
+        s(&frames),
+        "--out",
+        s(&out),
+        "--load-model",
+        s(&model),
+    ]);
+    assert_one_line_error(
+        &o,
+        &[
+            "--load-model",
+            "m.rsm",
+            "frame counter",
+            "18446744073709551615",
+        ],
+    );
     assert!(!out.exists());
 }
 
@@ -715,7 +749,11 @@ fn integer_parameters_take_integral_numbers_alike_in_toml_and_set() {
     ]);
     assert_one_line_error(
         &o,
-        &["--set bootstrap_frames=4294967296", "too large", "4294967295"],
+        &[
+            "--set bootstrap_frames=4294967296",
+            "too large",
+            "4294967295",
+        ],
     );
     let o = run(&["run", s(&frames), "--out", s(&out1), "--set", "k_max=-1"]);
     assert_one_line_error(&o, &["--set k_max=-1", "negative"]);
@@ -768,7 +806,10 @@ fn counts_of_one_are_singular() {
     ]);
     assert!(out.contains("1 frame of 16x12"), "{out}");
     assert!(out.contains("(1 save,"), "{out}");
-    assert!(!out.contains("1 frames") && !out.contains("1 saves"), "{out}");
+    assert!(
+        !out.contains("1 frames") && !out.contains("1 saves"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -797,5 +838,12 @@ fn parameters_are_listed_with_defaults_and_ranges() {
     let frames = dir.join("frames");
     fs::create_dir_all(&frames).unwrap();
     write_frame(&frames.join("f1.png"), 16, 12, 50);
-    ok(&["run", s(&frames), "--out", s(&dir.join("o")), "--config", s(&cfg)]);
+    ok(&[
+        "run",
+        s(&frames),
+        "--out",
+        s(&dir.join("o")),
+        "--config",
+        s(&cfg),
+    ]);
 }

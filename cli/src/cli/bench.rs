@@ -19,7 +19,7 @@ use serde_json::json;
 
 use super::frames::{self, Frame};
 use super::plot::StageBar;
-use super::{CliError, CliResult};
+use super::{stdout, CliError, CliResult};
 
 /// Sizes benchmarked when no `--size` is given.
 pub const DEFAULT_SIZES: [(u32, u32); 4] = [(320, 240), (640, 480), (1280, 720), (1920, 1080)];
@@ -600,7 +600,11 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
                 .min((PRELOAD_BYTES / frame_bytes.max(1)).max(1) as usize)
                 .max(1);
             if chatty {
-                eprintln!("riskseg bench: {w}x{h}, {n} stream(s), {measured} frames ...");
+                stdout::stderr_line(&format!(
+                    "riskseg bench: {w}x{h}, {}, {} ...",
+                    stdout::count(n as u64, "stream"),
+                    stdout::count(measured as u64, "frame")
+                ));
             }
             let frames = source.frames(w, h, distinct)?;
             results.push(measure(
@@ -629,24 +633,25 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
             device_copy_gbps,
         };
         let all: Vec<serde_json::Value> = results.iter().map(|r| r.json(&setup, &params)).collect();
-        println!("{}", serde_json::Value::Array(all));
+        stdout::println(&serde_json::Value::Array(all).to_string())?;
     } else {
-        println!(
+        let mut text = format!(
             "riskseg bench on {device} ({}subgroups), \
              k={}, k_max={}, frames: {input}; GPU ms are per-frame medians, fps end to end (all \
-             streams)",
+             streams)\n",
             if engine.uses_subgroups() { "" } else { "no " },
             params.k,
             params.k_max
         );
         if let Some(gbps) = device_copy_gbps {
-            println!(
+            text += &format!(
                 "device copy bandwidth: {gbps:.1} GB/s moved (read + written; {COPY_ROUNDS} copies \
-                 of {} MiB)",
+                 of {} MiB)\n",
                 COPY_BYTES >> 20
             );
         }
-        print!("{}", table(&results));
+        text += &table(&results);
+        stdout::print(&text)?;
     }
     Ok(())
 }

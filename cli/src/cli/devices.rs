@@ -89,12 +89,9 @@ pub fn cmd_devices(as_json: bool) -> CliResult<()> {
             "devices": devices.iter().map(device_json).collect::<Vec<_>>(),
             "picked": picked,
         });
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&v).map_err(|e| super::CliError(e.to_string()))?
-        );
+        let text = serde_json::to_string_pretty(&v).map_err(|e| super::CliError(e.to_string()))?;
+        super::stdout::println(&text)
     } else {
-        print!("{}", describe(&devices, picked));
+        super::stdout::print(&describe(&devices, picked))
     }
-    Ok(())
 }

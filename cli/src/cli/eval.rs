@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use crate::eval::{self, Score, ScoreOptions};
 use serde_json::json;
 
-use super::{CliError, CliResult};
+use super::{stdout, CliError, CliResult};
 
 /// What `riskseg eval` was asked to do.
 #[derive(Clone, Debug)]
@@ -64,8 +64,11 @@ pub fn score_table(s: &Score) -> String {
         format!("all *.png maps (none named {}*), {kind}", s.prefix)
     };
     let mut t = format!(
-        "dataset {}: {} frames scored of {}-{} ({chosen})\n",
-        s.dataset, s.frames, s.first, s.last
+        "dataset {}: {} scored of {}-{} ({chosen})\n",
+        s.dataset,
+        stdout::count(s.frames, "frame"),
+        s.first,
+        s.last
     );
     t += &format!(
         "TP {}  FP {}  FN {}  TN {}  shadow errors {}\n",
@@ -126,15 +129,16 @@ pub fn cmd_eval(o: &EvalOptions) -> CliResult<bool> {
         write_plot(p, &s)?;
     }
     if o.json {
-        println!("{}", score_json(&s));
+        stdout::println(&score_json(&s).to_string())?;
     } else {
-        print!("{}", score_table(&s));
+        stdout::print(&score_table(&s))?;
     }
     if s.missing > 0 {
-        eprintln!(
-            "warning: {} frames of the temporal ROI have no result",
-            s.missing
-        );
+        let verb = if s.missing == 1 { "has" } else { "have" };
+        stdout::warn(&format!(
+            "{} of the temporal ROI {verb} no result",
+            stdout::count(s.missing, "frame")
+        ));
     }
     Ok(s.missing == 0)
 }

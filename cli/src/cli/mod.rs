@@ -10,6 +10,7 @@ pub mod params;
 pub mod plot;
 pub mod progress;
 pub mod run;
+pub mod stdout;
 
 use std::fmt;
 use std::path::Path;

@@ -22,6 +22,7 @@ use super::devices::human_bytes;
 use super::frames::{self, Frame, FrameSet};
 use super::output::{self, ProbFormat};
 use super::progress::Progress;
+use super::stdout;
 use super::{CliError, CliResult};
 
 /// The sample that ships in the repository (CDnet 2014 baseline/highway,
@@ -663,7 +664,7 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
         Vec::new()
     };
     for m in &validation_errors {
-        eprintln!("riskseg: validation: {}", m.replace('\n', " "));
+        stdout::stderr_line(&format!("riskseg: validation: {}", m.replace('\n', " ")));
     }
 
     let sample_score = if is_sample {
@@ -680,6 +681,7 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
     };
 
     let info = engine.device_info();
+    let mut report = String::new();
     for cam in &cams {
         let summary = camera_summary(
             cam,
@@ -698,18 +700,18 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
             .stream
             .as_ref()
             .map_or((0, 0.0), |s| (s.memory_bytes().0, s.bytes_per_pixel()));
-        println!(
-            "riskseg: {}{} frames of {}x{} from {} -> {} on {}",
+        report += &format!(
+            "riskseg: {}{} of {}x{} from {} -> {} on {}\n",
             cam.prefix(),
-            cam.processed,
+            stdout::count(cam.processed as u64, "frame"),
             cam.width,
             cam.height,
             cam.set.dir.display(),
             cam.out.display(),
             info.name
         );
-        println!(
-            "  {:.1} fps end to end{}; model {} on the device ({bpp:.1} B/pixel)",
+        report += &format!(
+            "  {:.1} fps end to end{}; model {} on the device ({bpp:.1} B/pixel)\n",
             cam.processed as f64 / loop_s.max(1e-9),
             gpu_mean
                 .map(|m| format!(", GPU {m:.2} ms/frame"))
@@ -717,14 +719,14 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
             human_bytes(dev_bytes),
         );
         if let Some(path) = &cam.save {
-            println!(
-                "  model saved to {} ({} saves, frame counter {})",
+            report += &format!(
+                "  model saved to {} ({}, frame counter {})\n",
                 path.display(),
-                cam.saves,
+                stdout::count(cam.saves, "save"),
                 cam.stream.as_ref().map_or(0, Stream::frame_index)
             );
         }
-        println!("  summary: {}", cam.out.join("summary.json").display());
+        report += &format!("  summary: {}\n", cam.out.join("summary.json").display());
     }
     if multi {
         let summary = json!({
@@ -750,19 +752,20 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
         });
         let text = serde_json::to_string_pretty(&summary).map_err(|e| CliError(e.to_string()))?;
         output::write_atomic(&opts.out, "summary.json", format!("{text}\n").as_bytes())?;
-        println!(
-            "riskseg: {} cameras, {processed} frames in {batches} batches, {:.1} fps in total; \
-             summary: {}",
+        report += &format!(
+            "riskseg: {} cameras, {} in {}, {:.1} fps in total; summary: {}\n",
             cams.len(),
+            stdout::count(processed as u64, "frame"),
+            stdout::count(batches as u64, "batch"),
             processed as f64 / loop_s.max(1e-9),
             opts.out.join("summary.json").display()
         );
     }
     if let Some(s) = &sample_score {
         let m = &s.metrics;
-        println!(
+        report += &format!(
             "sample {} (CDnet 2014 baseline/highway, frames {}-{}): F-measure {:.4} \
-             (recall {:.4}, precision {:.4}), average precision {:.4}, Brier {:.4}",
+             (recall {:.4}, precision {:.4}), average precision {:.4}, Brier {:.4}\n",
             s.dataset,
             s.first,
             s.last,
@@ -773,5 +776,5 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
             m.brier.unwrap_or(0.0)
         );
     }
-    Ok(())
+    stdout::print(&report)
 }
