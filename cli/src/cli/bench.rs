@@ -353,7 +353,7 @@ impl Source {
                 let want = count.min(files.len());
                 while decoded.len() < want {
                     let f = &files[decoded.len()];
-                    decoded.push(frames::decode(f)?);
+                    decoded.push(frames::decode(f, None)?);
                 }
                 Ok(decoded[..want]
                     .iter()

@@ -2,9 +2,11 @@
 
 pub mod bench;
 pub mod cameras;
+pub mod decode;
 pub mod devices;
 pub mod eval;
 pub mod frames;
+pub mod messages;
 pub mod output;
 pub mod params;
 pub mod plot;
@@ -43,7 +45,7 @@ impl fmt::Display for CliError {
 
 impl From<riskseg::Error> for CliError {
     fn from(e: riskseg::Error) -> Self {
-        CliError(e.to_string())
+        CliError(messages::engine_error(&e))
     }
 }
 

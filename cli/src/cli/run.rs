@@ -20,6 +20,7 @@ use serde_json::json;
 use super::cameras::{self, CameraSpec};
 use super::devices::human_bytes;
 use super::frames::{self, Frame, FrameSet};
+use super::messages;
 use super::output::{self, ProbFormat};
 use super::progress::Progress;
 use super::stdout;
@@ -174,29 +175,24 @@ fn timing_stats(t: &[Timings]) -> serde_json::Value {
     })
 }
 
-/// Decodes the frames in order on a thread, checking each size against the
-/// first; stops after the first error.
-fn spawn_reader(set: &FrameSet) -> (Receiver<CliResult<Frame>>, thread::JoinHandle<()>) {
+/// Decodes the frames in order on a thread, each whole (a truncated or
+/// corrupt file is an error, nothing of it is sent) and of the size
+/// `size`, the first frame's; stops after the first error.
+fn spawn_reader(
+    set: &FrameSet,
+    size: (u32, u32),
+) -> (Receiver<CliResult<Frame>>, thread::JoinHandle<()>) {
     let (tx, rx) = sync_channel::<CliResult<Frame>>(4);
     let files = set.frames.clone();
     let handle = thread::spawn(move || {
-        let mut first: Option<(u32, u32, PathBuf)> = None;
+        let first = files.first().map(|f| f.path.clone()).unwrap_or_default();
         for f in &files {
-            let r = frames::decode(f).and_then(|frame| match &first {
-                None => {
-                    first = Some((frame.width, frame.height, f.path.clone()));
-                    Ok(frame)
+            let r = frames::decode(f, Some(size)).map_err(|e| {
+                if e.0.contains("differs from the first frame's") {
+                    CliError(format!("{e} ({})", first.display()))
+                } else {
+                    e
                 }
-                Some((w, h, p)) if (frame.width, frame.height) != (*w, *h) => Err(CliError::file(
-                    &f.path,
-                    format!(
-                        "frame size {}x{} differs from the first frame's {w}x{h} ({})",
-                        frame.width,
-                        frame.height,
-                        p.display()
-                    ),
-                )),
-                Some(_) => Ok(frame),
             });
             let failed = r.is_err();
             if tx.send(r).is_err() || failed {
@@ -247,9 +243,10 @@ impl Camera {
         };
         stream.save_model(path).map_err(|e| {
             CliError(format!(
-                "{}--save-model {}: {e}",
+                "{}--save-model {}: {}",
                 self.prefix(),
-                path.display()
+                path.display(),
+                super::messages::model_file_error(&e)
             ))
         })?;
         self.saves += 1;
@@ -427,7 +424,11 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
                     } else {
                         format!("camera {name}: ")
                     };
-                    CliError(format!("{who}--load-model {}: {e}", path.display()))
+                    CliError(format!(
+                        "{who}--load-model {}: {}",
+                        path.display(),
+                        messages::model_file_error(&e)
+                    ))
                 })?;
                 Some((path, file))
             }
@@ -457,7 +458,15 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
         .zip(saves)
         .zip(params_of);
     for (((((name, _, out), set), load), save), params) in items {
-        let (frames_rx, reader) = spawn_reader(&set);
+        // The size from the first frame's header: the streams are created,
+        // and so the size checked against the device, before any frame is
+        // decoded.
+        let first = set
+            .frames
+            .first()
+            .ok_or_else(|| CliError::file(&set.dir, "no frames"))?;
+        let (width, height) = frames::dimensions(first)?;
+        let (_, no_frames) = sync_channel::<CliResult<Frame>>(0);
         cams.push(Camera {
             name,
             set,
@@ -465,10 +474,10 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
             load,
             save,
             params,
-            frames_rx,
-            reader: Some(reader),
-            width: 0,
-            height: 0,
+            frames_rx: no_frames,
+            reader: None,
+            width,
+            height,
             stream: None,
             next: None,
             timings: Vec::new(),
@@ -477,13 +486,6 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
             saved_at: None,
         });
     }
-    for cam in &mut cams {
-        let first = receive(&cam.frames_rx)?
-            .ok_or_else(|| CliError::file(&cam.set.dir, "frame reader stopped"))?;
-        cam.width = first.width;
-        cam.height = first.height;
-        cam.next = Some(first);
-    }
     let total: usize = cams.iter().map(|c| c.set.frames.len()).sum();
 
     let t_engine = Instant::now();
@@ -491,17 +493,46 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
     for cam in &mut cams {
         let mut stream = engine
             .create_stream(cam.width, cam.height, &cam.params)
-            .map_err(|e| CliError(format!("{}{e}", cam.prefix())))?;
+            .map_err(|e| {
+                let first = cam.set.frames.first().map(|f| f.path.clone());
+                let path = first.unwrap_or_else(|| cam.set.dir.clone());
+                match &e {
+                    riskseg::Error::InvalidFrameSize { reason, .. } => CliError::file(
+                        &path,
+                        format!(
+                            "{}{}",
+                            cam.prefix(),
+                            messages::frame_too_large(
+                                cam.width,
+                                cam.height,
+                                cam.params.k,
+                                &engine.device_info().name,
+                                reason
+                            )
+                        ),
+                    ),
+                    _ => CliError(format!("{}{}", cam.prefix(), messages::engine_error(&e))),
+                }
+            })?;
         if let Some((path, file)) = &cam.load {
             stream.load_model_file(file).map_err(|e| {
                 CliError(format!(
-                    "{}--load-model {}: {e}",
+                    "{}--load-model {}: {}",
                     cam.prefix(),
-                    path.display()
+                    path.display(),
+                    messages::model_file_error(&e)
                 ))
             })?;
         }
         cam.stream = Some(stream);
+    }
+    for cam in &mut cams {
+        let (frames_rx, reader) = spawn_reader(&cam.set, (cam.width, cam.height));
+        cam.frames_rx = frames_rx;
+        cam.reader = Some(reader);
+        let first = receive(&cam.frames_rx)?
+            .ok_or_else(|| CliError::file(&cam.set.dir, "frame reader stopped"))?;
+        cam.next = Some(first);
     }
     let engine_s = t_engine.elapsed().as_secs_f64();
 
