@@ -376,6 +376,48 @@ fn resize(f: &Frame, width: u32, height: u32) -> Vec<u8> {
     }
 }
 
+/// Refuses a size no stream can have, before anything is allocated:
+/// more pixels than riskseg handles, or host frames that would not fit.
+pub fn check_size((w, h): (u32, u32)) -> CliResult<()> {
+    let npix = u64::from(w) * u64::from(h);
+    let max = riskseg::model_file::MAX_PIXELS;
+    if npix > max {
+        return Err(CliError(format!(
+            "--size {w}x{h}: frame size too large: {npix} pixels, over the {max} riskseg \
+             handles in a frame"
+        )));
+    }
+    Ok(())
+}
+
+/// `n` streams of one size, or the device's refusal in words.
+fn create_streams(
+    engine: &Engine,
+    params: &Params,
+    (w, h): (u32, u32),
+    n: usize,
+) -> CliResult<Vec<Stream>> {
+    (0..n)
+        .map(|_| engine.create_stream(w, h, params))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| match &e {
+            riskseg::Error::InvalidFrameSize { reason, .. } => CliError(format!(
+                "--size {w}x{h}: {}",
+                super::messages::frame_too_large(
+                    w,
+                    h,
+                    params.k,
+                    &engine.device_info().name,
+                    reason
+                )
+            )),
+            _ => CliError(format!(
+                "--size {w}x{h}: {}",
+                super::messages::engine_error(&e)
+            )),
+        })
+}
+
 /// One measured configuration: streams of one size.
 ///
 /// The measured frames run twice: first without GPU timestamps, for the
@@ -390,17 +432,13 @@ fn resize(f: &Frame, width: u32, height: u32) -> Vec<u8> {
 /// submission a frame.
 fn measure(
     engine: &Engine,
-    params: &Params,
+    mut streams: Vec<Stream>,
     (width, height): (u32, u32),
-    n_streams: usize,
     frames: &[Vec<u8>],
     warmup: usize,
     measured: usize,
 ) -> CliResult<SizeResult> {
-    let mut streams: Vec<Stream> = (0..n_streams)
-        .map(|_| engine.create_stream(width, height, params))
-        .collect::<Result<_, _>>()
-        .map_err(|e| CliError(format!("{width}x{height}: {e}")))?;
+    let n_streams = streams.len();
     let npix = width as usize * height as usize;
     let mut outs = vec![vec![0.0f32; npix]; n_streams];
     let len = frames.len().max(1);
@@ -576,8 +614,16 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
             }
         }
     };
+    for &size in &sizes {
+        check_size(size)?;
+    }
     let engine = Engine::new(&opts.engine.config(false))?;
     let device = engine.device_info().name.clone();
+    // Every size against the device before the first is measured: one
+    // stream of each, dropped at once (allocated, not touched).
+    for &size in &sizes {
+        drop(create_streams(&engine, &params, size, 1)?);
+    }
     // Before the sizes, while the device has no streams of ours.
     let device_copy_gbps = if opts.device_bandwidth {
         Some(engine.copy_bandwidth(COPY_BYTES, COPY_ROUNDS)?.moved_gbps())
@@ -606,12 +652,14 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
                     stdout::count(measured as u64, "frame")
                 ));
             }
+            // The streams first: the device refuses a size before any
+            // frame of it is made.
+            let streams = create_streams(&engine, &params, (w, h), n)?;
             let frames = source.frames(w, h, distinct)?;
             results.push(measure(
                 &engine,
-                &params,
+                streams,
                 (w, h),
-                n,
                 &frames,
                 warmup,
                 measured,
