@@ -105,6 +105,11 @@ struct RunArgs {
     /// Also save the model after every N frames of its stream.
     #[arg(long, value_name = "N")]
     save_every: Option<u64>,
+    /// First remove the outputs of earlier runs from DIR (and with --camera
+    /// from each DIR/NAME): prob*.png, bin*.png, overlay*.png named by a
+    /// frame number, and summary.json; nothing else.
+    #[arg(long)]
+    clean: bool,
 }
 
 #[derive(Args)]
@@ -217,6 +222,7 @@ fn main() -> ExitCode {
             load_model: a.load_model,
             save_model: a.save_model,
             save_every: a.save_every,
+            clean: a.clean,
         })
         .map(|()| true),
         Command::Eval(a) => cli::eval::cmd_eval(&cli::eval::EvalOptions {

@@ -3,7 +3,7 @@
 
 use std::fs;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ExtendedColorType, ImageEncoder};
@@ -58,7 +58,7 @@ pub fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> CliResult<()> {
 pub fn write_path_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
+        _ => PathBuf::from("."),
     };
     let name = path
         .file_name()
@@ -68,7 +68,115 @@ pub fn write_path_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
     write_atomic(&dir, &name, bytes)
 }
 
-/// Creates DIR if needed and checks that files can be written in it.
+/// `path` made absolute with its links resolved as far as it exists: the
+/// canonical form of its longest existing ancestor, then the rest, with
+/// `.` and `..` resolved by name. Two paths to the same folder resolve
+/// alike, whether they exist yet or not.
+pub fn resolve(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let absolute = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        std::env::current_dir()
+            .unwrap_or_else(|_| PathBuf::from("/"))
+            .join(path)
+    };
+    // While it exists, `base` is canonical (no links), so its parent is
+    // the real parent; below it, nothing can be a link.
+    let mut base = PathBuf::new();
+    for c in absolute.components() {
+        match c {
+            Component::Prefix(_) | Component::RootDir => base.push(c),
+            Component::CurDir => {}
+            Component::ParentDir => {
+                base.pop();
+            }
+            Component::Normal(name) => {
+                let next = base.join(name);
+                base = fs::canonicalize(&next).unwrap_or(next);
+            }
+        }
+    }
+    base
+}
+
+/// Whether `name` is the temporary file of a write into `dir` by a
+/// process that is gone: `.NAME.PID.tmp` ([`temp_name`]) for the names a
+/// run writes, PID not a running process.
+pub fn is_dead_temp(name: &str) -> bool {
+    let Some(inner) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) else {
+        return false;
+    };
+    let Some((target, pid)) = inner.rsplit_once('.') else {
+        return false;
+    };
+    if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+        return false;
+    }
+    let ours = target == "summary.json"
+        || target == "riskseg-write-test"
+        || output_frame_number(target).is_some();
+    ours && !process_alive(pid)
+}
+
+/// Whether process `pid` runs (on Linux, through /proc; elsewhere every
+/// process is taken to be gone unless it is this one).
+fn process_alive(pid: &str) -> bool {
+    if pid == std::process::id().to_string() {
+        return true;
+    }
+    let proc = Path::new("/proc");
+    proc.join("self").exists() && proc.join(pid).exists()
+}
+
+/// The kinds of map file a run writes.
+pub const OUTPUT_KINDS: [&str; 3] = ["prob", "bin", "overlay"];
+
+/// `(kind, frame number)` of a run's map file name (`prob000401.png`).
+pub fn output_frame_number(name: &str) -> Option<(&'static str, u64)> {
+    let stem = name.strip_suffix(".png")?;
+    OUTPUT_KINDS.iter().find_map(|&kind| {
+        let digits = stem.strip_prefix(kind)?;
+        (digits.len() >= 6 && digits.bytes().all(|b| b.is_ascii_digit()))
+            .then(|| digits.parse().ok().map(|n| (kind, n)))
+            .flatten()
+    })
+}
+
+/// Removes the temporary files that killed runs left in `dir`; returns how
+/// many.
+pub fn remove_dead_temps(dir: &Path) -> usize {
+    let Ok(rd) = fs::read_dir(dir) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in rd.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if is_dead_temp(&name) && fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// The files of a run in `dir`: its maps (`prob`, `bin`, `overlay` +
+/// frame number + `.png`) and `summary.json`, by name.
+pub fn run_files(dir: &Path) -> Vec<String> {
+    let Ok(rd) = fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut names: Vec<String> = rd
+        .flatten()
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n == "summary.json" || output_frame_number(n).is_some())
+        .collect();
+    names.sort();
+    names
+}
+
+/// Creates DIR if needed, checks that files can be written in it and
+/// removes the temporary files killed runs left there.
 pub fn prepare_dir(dir: &Path) -> CliResult<()> {
     if dir.exists() && !dir.is_dir() {
         return Err(CliError::file(
@@ -82,6 +190,7 @@ pub fn prepare_dir(dir: &Path) -> CliResult<()> {
     fs::write(&probe, b"")
         .map_err(|e| CliError::file(dir, format!("output folder is not writable: {e}")))?;
     let _ = fs::remove_file(&probe);
+    remove_dead_temps(dir);
     Ok(())
 }
 
@@ -216,6 +325,32 @@ mod tests {
         assert_eq!(quantize8(1.0), 255);
         assert_eq!(quantize8(f32::NAN), 0);
         assert_eq!(quantize8(-3.0), 0);
+    }
+
+    #[test]
+    fn run_file_names() {
+        assert_eq!(output_frame_number("prob000401.png"), Some(("prob", 401)));
+        assert_eq!(
+            output_frame_number("overlay1234567.png"),
+            Some(("overlay", 1234567))
+        );
+        assert_eq!(output_frame_number("bin00041.png"), None);
+        assert_eq!(output_frame_number("prob00004x.png"), None);
+        assert_eq!(output_frame_number("in000401.png"), None);
+        assert!(is_dead_temp(".prob000401.png.999999999.tmp"));
+        assert!(is_dead_temp(".summary.json.999999999.tmp"));
+        assert!(!is_dead_temp(&temp_name("prob000401.png")));
+        assert!(!is_dead_temp(".notes.999999999.tmp"));
+        assert!(!is_dead_temp(".prob000401.png.tmp"));
+    }
+
+    #[test]
+    fn resolved_paths_agree() {
+        let here = std::env::current_dir().unwrap();
+        assert_eq!(resolve(Path::new(".")), fs::canonicalize(&here).unwrap());
+        let a = resolve(Path::new("no/such/../dir"));
+        let b = resolve(&here.join("no/dir"));
+        assert_eq!(a, b);
     }
 
     #[test]

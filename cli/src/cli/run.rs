@@ -67,6 +67,8 @@ pub struct RunOptions {
     pub save_model: Vec<String>,
     /// Also save every this many frames of a stream.
     pub save_every: Option<u64>,
+    /// Remove the outputs of earlier runs (maps, summary.json) first.
+    pub clean: bool,
 }
 
 /// The engine choices `run` and `bench` share (`--device`,
@@ -382,6 +384,148 @@ fn camera_summary(
     })
 }
 
+/// The largest frame counter a model may reach: 2^63 - 1 (no stream
+/// processes that many frames; a larger counter in a file is damage).
+pub const MAX_FRAME_COUNTER: u64 = i64::MAX as u64;
+
+/// `camera NAME: ` in messages, nothing for a single input.
+fn camera_prefix(name: &str) -> String {
+    if name.is_empty() {
+        String::new()
+    } else {
+        format!("camera {name}: ")
+    }
+}
+
+/// Refuses an output folder that is an input folder or lies inside one:
+/// its outputs would overwrite frames (a frame named prob000001.png) or
+/// be read as frames by the next run.
+fn check_outputs_outside_inputs(
+    opts: &RunOptions,
+    list: &[InputSpec],
+    sets: &[FrameSet],
+    multi: bool,
+) -> CliResult<()> {
+    let mut outs: Vec<(&Path, String)> = vec![(opts.out.as_path(), String::new())];
+    if multi {
+        outs.extend(
+            list.iter()
+                .map(|(name, _, out)| (out.as_path(), format!(" of camera {name}"))),
+        );
+    }
+    let inputs: Vec<PathBuf> = sets.iter().map(|s| output::resolve(&s.dir)).collect();
+    for (out, whose) in outs {
+        let resolved = output::resolve(out);
+        for ((set, input), (name, _, _)) in sets.iter().zip(&inputs).zip(list) {
+            if !resolved.starts_with(input) {
+                continue;
+            }
+            let how = if resolved == *input {
+                "is"
+            } else {
+                "lies inside"
+            };
+            let of = if multi {
+                format!(" (camera {name})")
+            } else {
+                String::new()
+            };
+            return Err(CliError::file(
+                out,
+                format!(
+                    "the output folder{whose} {how} the input folder {}{of}: its outputs \
+                     would overwrite or mix with the frames; choose an --out outside it",
+                    set.dir.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks that a model can be saved at `path`: not a folder, its folder
+/// exists and takes new files. Removes the temporary files killed runs
+/// left beside it.
+fn check_save_path(path: &Path) -> Result<(), String> {
+    if path.is_dir() {
+        return Err("is a folder; give the model file's name".into());
+    }
+    let name = path
+        .file_name()
+        .ok_or("has no file name")?
+        .to_string_lossy()
+        .into_owned();
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.exists() {
+        return Err(format!(
+            "its folder {} does not exist; create it first",
+            dir.display()
+        ));
+    }
+    if !dir.is_dir() {
+        return Err(format!("{} is not a folder", dir.display()));
+    }
+    let probe = dir.join(output::temp_name("riskseg-write-test"));
+    std::fs::write(&probe, b"")
+        .map_err(|e| format!("cannot write in its folder {}: {e}", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    // `.NAME.tmp.PID.N`: riskseg::model_file::write_atomic's temporary.
+    if let Ok(rd) = std::fs::read_dir(&dir) {
+        let prefix = format!(".{name}.tmp.");
+        for entry in rd.flatten() {
+            let n = entry.file_name().to_string_lossy().into_owned();
+            let dead = n
+                .strip_prefix(&prefix)
+                .and_then(|r| r.split_once('.'))
+                .is_some_and(|(pid, seq)| {
+                    output::is_dead_temp(&format!(".summary.json.{pid}.tmp"))
+                        && !seq.is_empty()
+                        && seq.bytes().all(|b| b.is_ascii_digit())
+                });
+            if dead {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `--clean`: removes the files of a run (maps and summary.json) from
+/// `dir`, nothing else.
+fn clean_run_files(dir: &Path) -> CliResult<()> {
+    for name in output::run_files(dir) {
+        let p = dir.join(&name);
+        std::fs::remove_file(&p)
+            .map_err(|e| CliError::file(&p, format!("--clean: cannot remove: {e}")))?;
+    }
+    Ok(())
+}
+
+/// Warns when `dir` holds maps this run will not overwrite: another
+/// run's, which `riskseg eval` would score with this one's.
+fn warn_other_runs(dir: &Path, set: &FrameSet, overlay: bool, who: &str) {
+    let numbers: std::collections::HashSet<u64> = set.frames.iter().map(|f| f.number).collect();
+    let others: Vec<String> = output::run_files(dir)
+        .into_iter()
+        .filter(|n| match output::output_frame_number(n) {
+            Some(("overlay", _)) if !overlay => true,
+            Some((_, number)) => !numbers.contains(&number),
+            None => false,
+        })
+        .collect();
+    if let Some(first) = others.first() {
+        stdout::warn(&format!(
+            "{who}{}: holds {} of another run that this run does not replace (e.g. {first}); \
+             `riskseg eval` would score them with this run's: remove them, or run with --clean",
+            dir.display(),
+            stdout::count(others.len() as u64, "map"),
+        ));
+    }
+}
+
 /// Runs `riskseg run`.
 pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
     let t_start = Instant::now();
@@ -412,9 +556,22 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
     for (_, dir, _) in &list {
         sets.push(frames::discover(dir)?);
     }
+    // Every output path before anything is read or written.
+    check_outputs_outside_inputs(opts, &list, &sets, multi)?;
+    for (save, name) in saves.iter().zip(&names) {
+        if let Some(path) = save {
+            check_save_path(path).map_err(|e| {
+                CliError(format!(
+                    "{}--save-model {}: {e}",
+                    camera_prefix(name),
+                    path.display()
+                ))
+            })?;
+        }
+    }
     // Model files are read and checked before anything is written.
     let mut loaded = Vec::with_capacity(list.len());
-    for (load, name) in loads.into_iter().zip(&names) {
+    for ((load, name), set) in loads.into_iter().zip(&names).zip(&sets) {
         loaded.push(match load {
             None => None,
             Some(path) => {
@@ -430,6 +587,19 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
                         messages::model_file_error(&e)
                     ))
                 })?;
+                let frames = set.frames.len() as u64;
+                if file.frame_index > MAX_FRAME_COUNTER.saturating_sub(frames) {
+                    return Err(CliError(format!(
+                        "{}--load-model {}: its frame counter {} is out of range (a model \
+                         continued by {} may count at most {}); the file is corrupt: use \
+                         another copy, or start without --load-model",
+                        camera_prefix(name),
+                        path.display(),
+                        file.frame_index,
+                        stdout::count(frames, "frame"),
+                        MAX_FRAME_COUNTER.saturating_sub(frames)
+                    )));
+                }
                 Some((path, file))
             }
         });
@@ -448,6 +618,20 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
     output::prepare_dir(&opts.out)?;
     for (_, _, out) in &list {
         output::prepare_dir(out)?;
+    }
+    for ((name, _, out), set) in list.iter().zip(&sets) {
+        if opts.clean {
+            clean_run_files(out)?;
+        } else {
+            warn_other_runs(out, set, opts.overlay, &camera_prefix(name));
+        }
+    }
+    if multi && opts.clean {
+        let summary = opts.out.join("summary.json");
+        if summary.is_file() {
+            std::fs::remove_file(&summary)
+                .map_err(|e| CliError::file(&summary, format!("--clean: cannot remove: {e}")))?;
+        }
     }
 
     let mut cams: Vec<Camera> = Vec::with_capacity(list.len());
