@@ -9,7 +9,8 @@
 //!
 //! The rules, each as bgbench has it:
 //! - Frames: `first..=last` from `temporalROI.txt`, else `1..=` the number of
-//!   `input/in*` entries (at least one must exist).
+//!   `input/in*` entries (at least one must exist). A reversed range
+//!   (first > last) is an error.
 //! - Result files: the `*.png` (not hidden) in the results folder whose
 //!   names start with the prefix, or every `*.png` if none does; a file's
 //!   frame number is the last six digits of the last digit run of its name
@@ -169,6 +170,9 @@ pub struct Dataset {
     pub last: u64,
     /// `ROI.bmp`: which pixels count, with its size; None when absent.
     pub roi: Option<(u32, u32, Vec<bool>)>,
+    /// Whether `first..=last` came from `temporalROI.txt` (else it is
+    /// every input frame, `1..=` their count).
+    pub temporal_roi: bool,
 }
 
 impl Dataset {
@@ -226,7 +230,19 @@ pub fn load_dataset(root: &Path) -> Result<Dataset> {
                 .map_err(|_| err(&roi_file, format!("`{s}` is not a frame number")))
         };
         match nums.as_slice() {
-            [a, b] => (parse(a)?, parse(b)?),
+            [a, b] => {
+                let (first, last) = (parse(a)?, parse(b)?);
+                if first > last {
+                    return Err(err(
+                        &roi_file,
+                        format!(
+                            "first frame {first} comes after last frame {last}; expected \
+                             \"first last\" with first <= last"
+                        ),
+                    ));
+                }
+                (first, last)
+            }
             _ => return Err(err(&roi_file, "expected two frame numbers, \"first last\"")),
         }
     } else {
@@ -244,6 +260,7 @@ pub fn load_dataset(root: &Path) -> Result<Dataset> {
         first,
         last,
         roi,
+        temporal_roi: roi_file.exists(),
     })
 }
 

@@ -197,7 +197,7 @@ fn missing_results_warn_and_fail_like_bgbench() {
     assert_eq!(o.status.code(), Some(1));
     assert!(texts(&o)
         .1
-        .contains("1 frames of the temporal ROI have no result"));
+        .contains("riskseg: warning: 1 frame of the temporal ROI has no result"));
     assert_eq!(v["frames"], 1);
     assert_eq!(v["missing"], 1);
     assert_eq!((v["tp"].as_u64(), v["fp"].as_u64()), (Some(1), Some(2)));
@@ -267,6 +267,16 @@ fn agrees_with_bgbench_on_the_committed_excerpts() {
             .collect();
         let mut args = vec![ds.to_str().unwrap(), res.to_str().unwrap()];
         args.extend(&extra);
+        // bgbench scores every *.png for a prefix no file has; riskseg
+        // refuses a prefix other than prob or bin (issue 30).
+        if let Some(w) = extra.windows(2).find(|w| w[0] == "--prefix") {
+            if w[1] != "prob" && w[1] != "bin" {
+                let mut a = vec!["eval"];
+                a.extend(&args);
+                assert_one_line_error(&run(&a), &["--prefix", "must be prob or bin"]);
+                continue;
+            }
+        }
         let (v, o) = eval_json(&args);
         assert_eq!(
             o.status.code(),

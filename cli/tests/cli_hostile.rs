@@ -434,9 +434,15 @@ fn eval_fixture(dir: &Path) -> (PathBuf, PathBuf) {
 fn eval_refuses_bad_thresholds_and_prefixes() {
     let dir = scratch("h30_10");
     let (ds, res) = eval_fixture(&dir);
-    for t in ["-1", "0", "1.5", "nan", "inf"] {
+    for (t, shown) in [
+        ("-1", "-1"),
+        ("0", "0"),
+        ("1.5", "1.5"),
+        ("nan", "NaN"),
+        ("inf", "inf"),
+    ] {
         let o = run(&["eval", s(&ds), s(&res), &format!("--threshold={t}")]);
-        assert_one_line_error(&o, &["--threshold", t, "(0, 1]"]);
+        assert_one_line_error(&o, &[&format!("--threshold {shown}:"), "(0, 1]"]);
     }
     ok(&["eval", s(&ds), s(&res), "--threshold", "1"]);
     ok(&["eval", s(&ds), s(&res), "--threshold", "0.01"]);

@@ -617,6 +617,9 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
     for &size in &sizes {
         check_size(size)?;
     }
+    if let Some(p) = &opts.plot {
+        super::plot::check_png_name(p)?;
+    }
     let engine = Engine::new(&opts.engine.config(false))?;
     let device = engine.device_info().name.clone();
     // Every size against the device before the first is measured: one

@@ -484,6 +484,23 @@ pub fn stage_bars_png(bars: &[StageBar]) -> super::CliResult<Vec<u8>> {
     )
 }
 
+/// Refuses a plot file name that does not end in `.png` (any case): the
+/// plots are PNG, and a `.jpg` name would hold a PNG.
+pub fn check_png_name(path: &std::path::Path) -> super::CliResult<()> {
+    let png = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if png {
+        Ok(())
+    } else {
+        Err(super::CliError::file(
+            path,
+            "plots are written as PNG: give a file name ending in .png",
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
