@@ -52,6 +52,14 @@ enum Command {
     /// timestamps), end-to-end frames per second (wall clock around
     /// conversion, upload, GPU work and readback) and device bytes per pixel.
     Bench(BenchArgs),
+    /// List the parameters with their defaults, valid values and meaning.
+    ///
+    /// The names `--set NAME=VALUE` and `--config FILE.toml` take.
+    Params {
+        /// Print the defaults as a config file (TOML).
+        #[arg(long)]
+        toml: bool,
+    },
     /// List the Vulkan devices and the one `run` picks.
     Devices {
         /// Print one JSON object.
@@ -74,10 +82,12 @@ struct RunArgs {
     /// Also write overlay*.png: the frame with p(obstacle) as a heat map over it.
     #[arg(long)]
     overlay: bool,
-    /// Parameters from a TOML file: a flat table of name = value.
+    /// Parameters from a TOML file: a flat table of name = value (`riskseg
+    /// params --toml` prints the defaults as one).
     #[arg(long, value_name = "FILE.toml")]
     config: Option<PathBuf>,
-    /// Set one parameter (after --config); repeatable.
+    /// Set one parameter (after --config); repeatable. `riskseg params`
+    /// lists the names with their defaults, valid values and meaning.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
     /// No progress bar.
@@ -138,10 +148,12 @@ struct BenchArgs {
     /// Write the per-stage chart (stacked bars per resolution) to this PNG.
     #[arg(long, value_name = "FILE.png")]
     plot: Option<PathBuf>,
-    /// Parameters from a TOML file: a flat table of name = value.
+    /// Parameters from a TOML file: a flat table of name = value (`riskseg
+    /// params --toml` prints the defaults as one).
     #[arg(long, value_name = "FILE.toml")]
     config: Option<PathBuf>,
-    /// Set one parameter (after --config); repeatable.
+    /// Set one parameter (after --config); repeatable. `riskseg params`
+    /// lists the names with their defaults, valid values and meaning.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
     /// Also time the device's own buffer-to-buffer copy bandwidth (GPU
@@ -248,6 +260,7 @@ fn main() -> ExitCode {
         })
         .map(|()| true),
         Command::Devices { json } => cli::devices::cmd_devices(json).map(|()| true),
+        Command::Params { toml } => cli::params::cmd_params(toml).map(|()| true),
     };
     if cli::stdout::closed() {
         // Its reader is gone: nothing more to say, to anyone.

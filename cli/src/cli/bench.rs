@@ -614,6 +614,7 @@ pub fn cmd_bench(opts: &BenchOptions) -> CliResult<()> {
             }
         }
     };
+    opts.engine.check()?;
     for &size in &sizes {
         check_size(size)?;
     }

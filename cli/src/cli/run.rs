@@ -96,13 +96,71 @@ impl EngineOptions {
     }
 }
 
+impl EngineOptions {
+    /// Checks `--device` before any work: not empty, and naming a device
+    /// that exists (by index or part of its name) and can run riskseg.
+    pub fn check(&self) -> CliResult<()> {
+        let Some(given) = self.device.as_deref() else {
+            return Ok(());
+        };
+        let list = |devices: &[riskseg::DeviceInfo]| {
+            devices
+                .iter()
+                .map(|d| format!("{}: {}", d.index, d.name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        if given.trim().is_empty() {
+            return Err(CliError(format!(
+                "--device `{given}`: empty; give a device index or part of its name \
+                 (`riskseg devices` lists them)"
+            )));
+        }
+        // Without a Vulkan loader Engine::new says so itself.
+        let Ok((devices, _)) = Engine::devices() else {
+            return Ok(());
+        };
+        let found = match parse_device(Some(given)) {
+            DeviceSelector::Index(i) => devices.get(i).ok_or_else(|| {
+                format!(
+                    "no device {i}; `riskseg devices` lists {} ({})",
+                    stdout::count(devices.len() as u64, "device"),
+                    list(&devices)
+                )
+            }),
+            _ => {
+                let n = given.trim().to_lowercase();
+                devices
+                    .iter()
+                    .find(|d| d.name.to_lowercase().contains(&n))
+                    .ok_or_else(|| {
+                        format!(
+                            "no device's name contains `{}`; `riskseg devices` lists {} ({})",
+                            given.trim(),
+                            stdout::count(devices.len() as u64, "device"),
+                            list(&devices)
+                        )
+                    })
+            }
+        };
+        let device = found.map_err(|why| CliError(format!("--device {given}: {why}")))?;
+        if let Err(why) = &device.usable {
+            return Err(CliError(format!(
+                "--device {given}: device {} ({}) cannot run riskseg: {why}",
+                device.index, device.name
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// `--device N|NAME`.
 pub fn parse_device(s: Option<&str>) -> DeviceSelector {
     match s {
         None => DeviceSelector::Auto,
         Some(t) => match t.trim().parse::<usize>() {
             Ok(i) => DeviceSelector::Index(i),
-            Err(_) => DeviceSelector::Name(t.to_string()),
+            Err(_) => DeviceSelector::Name(t.trim().to_string()),
         },
     }
 }
@@ -535,6 +593,7 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
     if opts.save_every == Some(0) {
         return Err(CliError("--save-every 0: at least 1".into()));
     }
+    opts.engine.check()?;
     let multi = !opts.cameras.is_empty();
     let (list, is_sample) = inputs(opts)?;
     let names: Vec<String> = list.iter().map(|(n, _, _)| n.clone()).collect();
