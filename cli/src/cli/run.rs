@@ -923,7 +923,10 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
     if written as usize != total {
         return Err(CliError::file(
             &opts.out,
-            format!("only {written} of {total} frames were processed"),
+            format!(
+                "only {written} of {} were processed",
+                stdout::count(total as u64, "frame")
+            ),
         ));
     }
     for cam in &mut cams {
@@ -1027,8 +1030,8 @@ pub fn cmd_run(opts: &RunOptions) -> CliResult<()> {
         let text = serde_json::to_string_pretty(&summary).map_err(|e| CliError(e.to_string()))?;
         output::write_atomic(&opts.out, "summary.json", format!("{text}\n").as_bytes())?;
         report += &format!(
-            "riskseg: {} cameras, {} in {}, {:.1} fps in total; summary: {}\n",
-            cams.len(),
+            "riskseg: {}, {} in {}, {:.1} fps in total; summary: {}\n",
+            stdout::count(cams.len() as u64, "camera"),
             stdout::count(processed as u64, "frame"),
             stdout::count(batches as u64, "batch"),
             processed as f64 / loop_s.max(1e-9),
