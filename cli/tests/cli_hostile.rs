@@ -147,8 +147,8 @@ fn truncated_bmp_and_png_frames_are_errors() {
 
 #[test]
 fn every_bundled_frame_still_decodes() {
-    // The strict JPEG checks accept the sample as it is (200 frames).
-    let dir = scratch("h30_04");
+    // The strict JPEG checks accept the sample as it is (200 frames: 197
+    // measured and 3 warm-up frames, each decoded once).
     let o = run(&[
         "bench",
         s(&sample()),
@@ -161,7 +161,6 @@ fn every_bundled_frame_still_decodes() {
         "--json",
     ]);
     assert!(o.status.success(), "{}", texts(&o).1);
-    let _ = dir;
 }
 
 // ---- 2. Closed and full stdout ---------------------------------------------
