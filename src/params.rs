@@ -236,9 +236,16 @@ fn parse_f32(field: &'static str, v: &str) -> Result<f32> {
 }
 
 fn parse_u32(field: &'static str, v: &str) -> Result<u32> {
-    v.trim()
-        .parse::<u32>()
-        .map_err(|_| invalid(field, format!("`{v}` is not a non-negative integer")))
+    let t = v.trim();
+    t.parse::<u32>().map_err(|_| {
+        let digits = !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit());
+        let reason = if digits {
+            format!("`{v}` is too large: at most {}", u32::MAX)
+        } else {
+            format!("`{v}` is not a non-negative integer")
+        };
+        invalid(field, reason)
+    })
 }
 
 impl Params {

@@ -232,3 +232,13 @@ fn bad_frame_sizes_are_refused() {
     assert_eq!(s.frame_index(), 1);
     common::assert_no_validation_errors(&engine);
 }
+
+/// An integer parameter too large for its type says so, with the bound.
+#[test]
+fn too_large_integers_say_so() {
+    let mut p = Params::default();
+    let e = p.set("bootstrap_frames", "4294967296").unwrap_err().to_string();
+    assert!(e.contains("too large") && e.contains("4294967295"), "{e}");
+    let e = p.set("bootstrap_frames", "-1").unwrap_err().to_string();
+    assert!(e.contains("not a non-negative integer"), "{e}");
+}

@@ -2,11 +2,11 @@
 //! [`encode`] and [`decode`].
 
 use super::{
-    check_content, crc64, ModelFile, ModelFileError, Result, HEADER_LEN, MAGIC, MAX_PARAMS_TEXT,
-    MAX_PIXELS, TRAILER_LEN, VERSION,
+    check_content, crc64, ModelFile, ModelFileError, Result, HEADER_LEN, MAGIC, MAX_FRAME_INDEX,
+    MAX_PARAMS_TEXT, MAX_PIXELS, TRAILER_LEN, VERSION,
 };
+use crate::layout::Model;
 use crate::params::{Params, MAX_K, PARAM_NAMES};
-use crate::reference::Model;
 
 // ---------------------------------------------------------------- encode
 
@@ -121,6 +121,11 @@ pub(super) fn decode_header(bytes: &[u8]) -> Result<Header> {
     }
     if width == 0 || height == 0 {
         return corrupt(format!("frame size {width}x{height}"));
+    }
+    if frame_index > MAX_FRAME_INDEX {
+        return corrupt(format!(
+            "frame counter {frame_index} is over {MAX_FRAME_INDEX}"
+        ));
     }
     let npix = u64::from(width) * u64::from(height);
     if npix > MAX_PIXELS {
@@ -284,6 +289,22 @@ mod tests {
                 weights: (0..n).map(|i| i as f32 / n as f32).collect(),
             },
         }
+    }
+
+    /// A frame counter past 2⁶³ − 1 can only be damage (it would wrap the
+    /// stream's counter): refused as corrupt, with the header checksum
+    /// intact.
+    #[test]
+    fn a_frame_counter_out_of_range_is_refused() {
+        let mut file = small();
+        file.frame_index = MAX_FRAME_INDEX;
+        assert!(decode(&encode(&file)).is_ok());
+        file.frame_index = MAX_FRAME_INDEX + 1;
+        let e = decode(&encode(&file)).err().map(|e| e.to_string());
+        assert!(
+            e.as_deref().is_some_and(|m| m.contains("frame counter")),
+            "{e:?}"
+        );
     }
 
     #[test]

@@ -46,8 +46,8 @@ pub use format::{decode, encode};
 use std::io;
 use std::path::PathBuf;
 
+use crate::layout::Model;
 use crate::params::Params;
-use crate::reference::Model;
 use crate::stream::Stream;
 
 /// The first eight bytes of every model file.
@@ -64,6 +64,9 @@ pub const MAX_PARAMS_TEXT: u32 = 64 * 1024;
 /// [`Engine::create_stream`](crate::Engine::create_stream) applies on every
 /// device).
 pub const MAX_PIXELS: u64 = (u32::MAX / 2) as u64;
+/// The largest frame counter a file may hold: 2⁶³ − 1, beyond any stream's
+/// life (a larger one can only be damage, and would wrap).
+pub const MAX_FRAME_INDEX: u64 = i64::MAX as u64;
 
 /// Everything that can go wrong reading, writing, saving or loading a
 /// model file. Whatever the error, a stream that was being loaded into is
@@ -105,10 +108,10 @@ pub enum ModelFileError {
     },
     /// A checksum does not match: the bytes were altered.
     #[error(
-        "model file {region} checksum mismatch: stored {stored:#018x}, computed {computed:#018x}"
+        "model file checksum mismatch ({region}): stored {stored:#018x}, computed {computed:#018x}"
     )]
     Checksum {
-        /// `"header"` or `"file"`.
+        /// `"header"` or `"file"` (the whole file's).
         region: &'static str,
         /// The checksum in the file.
         stored: u64,

@@ -397,7 +397,7 @@ impl Stream {
         self.deferred = Some(args.mode);
         self.slots[slot].pending = (self.frame_index, input.timestamp_ns);
         self.slots[slot].stamped = self.timings;
-        self.frame_index += 1;
+        self.frame_index = self.frame_index.saturating_add(1);
         Ok(())
     }
 
@@ -525,7 +525,7 @@ impl Stream {
         // SAFETY: forwarded from the caller.
         unsafe { self.record(cb, &self.external_plan, &args) }?;
         self.deferred = Some(args.mode);
-        self.frame_index += 1;
+        self.frame_index = self.frame_index.saturating_add(1);
         Ok(())
     }
 
