@@ -10,6 +10,35 @@
 #extension GL_EXT_control_flow_attributes : require
 #include "common.glsl"
 
+// The slot loop over model buffer D (a constant), its slots below the
+// bound (common.glsl `chunk_slots`).
+#define CLASSIFY_BUFFER(D) { \
+    ChunkSlots cs = chunk_slots(texels, D, bound); \
+    for (uint i = cs.first; i < cs.end; ++i) { \
+        int mi = chunk_texel(cs, i); \
+        uvec4 pq = imageLoad(protos4_t[D], mi); \
+        vec4 w0 = imageLoad(weights4_t[D], mi); \
+        vec4 w = w0; \
+        [[unroll]] for (int c = 0; c < 4; ++c) { \
+            bool occ = (pq[c] & OCCUPIED) != 0u; \
+            float wc = decayed_weight(w0[c], bt[c], decay[c], i == winner[c]); \
+            w[c] = learns[c] && occ ? wc : w0[c]; \
+        } \
+        if (pending) { \
+            weights_c[D].weights4[mi] = w; \
+        } \
+        [[unroll]] for (int c = 0; c < 4; ++c) { \
+            bool occ = (pq[c] & OCCUPIED) != 0u; \
+            ivec3 d = v[c] - unpack_rgb(pq[c]); \
+            uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z); \
+            float a = occ ? exp(-float(d2) * inv_two_sigma2) : 0.0; \
+            num[c] += w[c] * a; \
+            den[c] += a; \
+            best[c] = min(best[c], occ ? (d2 << 5) | i : 0xFFFFFFFFu); \
+        } \
+    } \
+}
+
 void main() {
     uint q = pixel_index(); // quad: pixels 4q .. 4q + 3
     if (q >= quads()) {
@@ -51,32 +80,15 @@ void main() {
     // every store (common.glsl `slot_texels`).
     SlotTexels texels = slot_texels(q);
     float inv_two_sigma2 = pc.inv_two_sigma2;
-    for (uint i = 0u; i < bound; ++i) {
-        int mi = slot_texel(texels, i);
-        uvec4 pq = imageLoad(protos4_t, mi);
-        vec4 w0 = imageLoad(weights4_t, mi);
-        vec4 w = w0;
-        // The update in a loop of its own, stored before the classification
-        // (one loop for both compiles to slower code on CPU drivers).
-        [[unroll]] for (int c = 0; c < 4; ++c) {
-            bool occ = (pq[c] & OCCUPIED) != 0u;
-            float wc = decayed_weight(w0[c], bt[c], decay[c], i == winner[c]);
-            w[c] = learns[c] && occ ? wc : w0[c];
-        }
-        if (pending) {
-            weights4[mi] = w;
-        }
-        // Branch-free (selects, not ifs): on a CPU driver an if costs mask
-        // bookkeeping on every value it assigns.
-        [[unroll]] for (int c = 0; c < 4; ++c) {
-            bool occ = (pq[c] & OCCUPIED) != 0u;
-            ivec3 d = v[c] - unpack_rgb(pq[c]);
-            uint d2 = uint(d.x * d.x + d.y * d.y + d.z * d.z);
-            float a = occ ? exp(-float(d2) * inv_two_sigma2) : 0.0;
-            num[c] += w[c] * a;
-            den[c] += a;
-            best[c] = min(best[c], occ ? (d2 << 5) | i : 0xFFFFFFFFu);
-        }
+    // The update in a loop of its own, stored before the classification
+    // (one loop for both compiles to slower code on CPU drivers);
+    // branch-free (selects, not ifs): on a CPU driver an if costs mask
+    // bookkeeping on every value it assigns. Once per model buffer
+    // (common.glsl `chunk_slots`).
+    CLASSIFY_BUFFER(0u)
+    if (SPLIT_MODEL) {
+        CLASSIFY_BUFFER(1u) CLASSIFY_BUFFER(2u) CLASSIFY_BUFFER(3u) CLASSIFY_BUFFER(4u)
+        CLASSIFY_BUFFER(5u) CLASSIFY_BUFFER(6u) CLASSIFY_BUFFER(7u)
     }
     if ((pc.flags & FLAG_UPDATE_ONLY) != 0u) {
         return;

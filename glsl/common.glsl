@@ -28,6 +28,12 @@ layout(push_constant, std430) uniform Push {
     float calibration_a;  // output map sigmoid(a logit(p) + b), FLAG_CALIBRATE
     float calibration_b;
     uint tile_rows;       // tile height of anneal.comp's tiles path
+    // The model's split over buffers (src/layout.rs `ModelChunks`, below).
+    uint model_per;       // slots per group (all but the last)
+    uint model_mul;       // group of slot i: (i * model_mul) >> 8
+    uint model_last;      // the last group
+    uint model_base;      // the last group's first block in its buffer
+    uint model_buffers;   // 1: both groups in buffer 0, else one per group
 } pc;
 
 const uint FLAG_CONDITIONAL = 1u;
@@ -53,7 +59,11 @@ const uint AUX_SKIP = 0x20u;
 const uint AUX_INDEX = 0x1Fu;
 
 layout(std430, set = 0, binding = 0) readonly buffer Frame { uint frame[]; };
-layout(std430, set = 0, binding = 1) buffer Protos { uint protos[]; };
+// The model's buffers (src/layout.rs `ModelChunks`): element g of binding
+// 1, 2, 20 and 21 is group g's buffer; with one buffer every element is
+// buffer 0. Every index is a constant (`chunk_slots`).
+const uint MODEL_CHUNKS = 8u; // src/layout.rs MODEL_CHUNKS
+layout(std430, set = 0, binding = 1) buffer Protos { uint protos[]; } protos_c[MODEL_CHUNKS];
 layout(std430, set = 0, binding = 3) buffer Bits { uint bits[]; };
 layout(std430, set = 0, binding = 5) buffer Src { float src[]; };
 // Every kernel but annealing's rows path takes four consecutive pixels (a
@@ -61,7 +71,7 @@ layout(std430, set = 0, binding = 5) buffer Src { float src[]; };
 // The per-pixel buffers are padded to whole quads (src/stream/resources.rs),
 // so the last, partial quad of a frame whose pixel count is not a multiple
 // of 4 is in bounds; its pixels past the frame are masked (`quad_outside`).
-layout(std430, set = 0, binding = 2) buffer Weights { vec4 weights4[]; };
+layout(std430, set = 0, binding = 2) buffer Weights { vec4 weights4[]; } weights_c[MODEL_CHUNKS];
 layout(std430, set = 0, binding = 4) buffer Stat { vec4 stat4[]; };
 layout(std430, set = 0, binding = 6) buffer Dst { vec4 dst4[]; };
 layout(std430, set = 0, binding = 7) buffer Aux { uint aux4[]; }; // 4 aux bytes
@@ -90,8 +100,8 @@ layout(std430, set = 0, binding = 11) buffer Slots { uint slots4[]; };
 // runs a per-lane loop). A kernel never loads a value it stored in the
 // same dispatch.
 layout(set = 0, binding = 12, r32ui) readonly uniform uimageBuffer frame_t;
-layout(set = 0, binding = 13, r32ui) readonly uniform uimageBuffer protos_t;
-layout(set = 0, binding = 14, r32f) readonly uniform imageBuffer weights_t;
+// 13 and 14: one-texel views of the model's first buffer, which no kernel
+// loads (the quad kernels load the four-texel arrays below).
 layout(set = 0, binding = 15, r32ui) readonly uniform uimageBuffer bits_t;
 layout(set = 0, binding = 16, r32f) readonly uniform imageBuffer stat_t;
 layout(set = 0, binding = 17, r32f) readonly uniform imageBuffer src_t;
@@ -99,8 +109,8 @@ layout(set = 0, binding = 18, r32ui) readonly uniform uimageBuffer mask_t;
 
 // Four-texel views of the same buffers, for the quad kernels.
 layout(set = 0, binding = 19, rgba32ui) readonly uniform uimageBuffer frame4_t;
-layout(set = 0, binding = 20, rgba32ui) readonly uniform uimageBuffer protos4_t;
-layout(set = 0, binding = 21, rgba32f) readonly uniform imageBuffer weights4_t;
+layout(set = 0, binding = 20, rgba32ui) readonly uniform uimageBuffer protos4_t[MODEL_CHUNKS];
+layout(set = 0, binding = 21, rgba32f) readonly uniform imageBuffer weights4_t[MODEL_CHUNKS];
 layout(set = 0, binding = 22, rgba32f) readonly uniform imageBuffer src4_t;
 layout(set = 0, binding = 23, rgba32f) readonly uniform imageBuffer stat4_t;
 // The aux bytes and the slot counts, four to a texel.
@@ -108,8 +118,6 @@ layout(set = 0, binding = 24, r32ui) readonly uniform uimageBuffer aux_t;
 layout(set = 0, binding = 25, r32ui) readonly uniform uimageBuffer slots_t;
 
 uint load_frame(uint i) { return imageLoad(frame_t, int(i)).r; }
-uint load_proto(uint i) { return imageLoad(protos_t, int(i)).r; }
-float load_weight(uint i) { return imageLoad(weights_t, int(i)).r; }
 uint load_bits(uint i) { return imageLoad(bits_t, int(i)).r; }
 float load_stat(uint i) { return imageLoad(stat_t, int(i)).r; }
 float load_src(uint i) { return imageLoad(src_t, int(i)).r; }
@@ -191,35 +199,81 @@ uint pixel_index() {
 // per half. The prototype loops stop at the slots in use (slots_bound),
 // often within the first half, so the unused slots of the second half are
 // never fetched (src/layout.rs `model_index`).
+//
+// Where the model exceeds a buffer (maxStorageBufferRange), the slots form
+// more groups of model_per slots (the last may have fewer), each in a
+// buffer of its own from block 0, laid out as a half (src/layout.rs
+// `ModelChunks`); with one buffer the groups are the two halves and every
+// index is the one above. The group of a slot is found without division.
+uint model_group(uint i) { return (i * pc.model_mul) >> 8; }
+uint group_slots(uint g) {
+    return g < pc.model_last ? pc.model_per : pc.k - pc.model_last * pc.model_per;
+}
+// The buffer of group g.
+uint model_buffer(uint g) { return pc.model_buffers == 1u ? 0u : g; }
+// Slot i's block b in its buffer, model_buffer(model_group(i)).
 uint model_block(uint i, uint b) {
-    uint h = (pc.k + 1u) >> 1;
-    uint blocks = (pc.npix + 31u) >> 5;
-    return i < h ? b * h + i : blocks * h + b * (pc.k - h) + (i - h);
+    uint g = model_group(i);
+    uint base = g < pc.model_last ? 0u : pc.model_base;
+    return base + b * group_slots(g) + (i - g * pc.model_per);
 }
 uint model_index(uint i, uint p) {
     return model_block(i, p >> 5) * 32u + (p & 31u);
 }
 
-// The same for the four-texel views: quad q holds pixels 4q .. 4q + 3.
-int model_index4(uint i, uint q) {
-    return int(model_block(i, q >> 3) * 8u + (q & 7u));
-}
-
-// The texels of quad q's slots, for the prototype loops: stepped from the
-// first slot of each half rather than model_index4 in the loop, whose
-// push-constant loads a compiler may not hoist past the loop's stores.
+// The texels of quad q's slots (quad q holds pixels 4q .. 4q + 3), for the
+// prototype loops: stepped from slot 0's texel and the last group's, not
+// model_block in the loop, whose push-constant loads a compiler may not
+// hoist past the loop's stores.
 struct SlotTexels {
-    uint h;  // slots in the first half
-    int lo;  // slot 0's texel
-    int hi;  // slot h's texel, less 8·h
+    int lo;       // slot 0's texel (a group before the last: less step·g)
+    int hi;       // the last group's first slot's, less 8 × that slot
+    int step;     // 8·per
+    uint per;     // model_per
+    uint last;    // model_last
+    uint buffers; // model_buffers
 };
 SlotTexels slot_texels(uint q) {
-    uint h = (pc.k + 1u) >> 1;
-    return SlotTexels(h, model_index4(0u, q), model_index4(h, q) - 8 * int(h));
+    uint b = q >> 3;
+    uint last = pc.model_last;
+    int lo = int(b * pc.model_per * 8u + (q & 7u));
+    int hi = int((pc.model_base + b * group_slots(last)) * 8u + (q & 7u))
+        - int(8u * last * pc.model_per);
+    return SlotTexels(lo, hi, int(8u * pc.model_per), pc.model_per, last, pc.model_buffers);
 }
-int slot_texel(SlotTexels s, uint i) {
-    return (i < s.h ? s.lo : s.hi) + 8 * int(i);
+// Group g's texel of slot i, less 8i.
+int group_base(SlotTexels t, uint g) { return g < t.last ? t.lo - t.step * int(g) : t.hi; }
+int slot_texel(SlotTexels t, uint i) {
+    return group_base(t, (i * pc.model_mul) >> 8) + 8 * int(i);
 }
+
+// The prototype loops run once per model buffer d (a constant: the
+// descriptor arrays are indexed by constants only, which needs no
+// dynamic-indexing feature), over buffer d's slots below the bound:
+// slots [first, end), slot i at texel (i < split ? base0 : base1) + 8i.
+// With one buffer, buffer 0 has every slot, split at the halves, exactly
+// as one loop over one buffer; the other buffers have none.
+struct ChunkSlots {
+    uint first;
+    uint end;
+    uint split;
+    int base0;
+    int base1;
+};
+ChunkSlots chunk_slots(SlotTexels t, uint d, uint bound) {
+    bool one = t.buffers == 1u;
+    uint first = one ? 0u : d * t.per;
+    uint split = first + t.per;
+    uint end = one ? (d == 0u ? bound : 0u) : min(bound, split);
+    return ChunkSlots(first, end, split, group_base(t, d), group_base(t, d + 1u));
+}
+int chunk_texel(ChunkSlots c, uint i) { return (i < c.split ? c.base0 : c.base1) + 8 * int(i); }
+// The model split over buffers (src/layout.rs `ModelChunks`): the slot
+// loops also walk the buffers past the first. Only the pipelines of streams
+// whose model is split set it (src/kernels.rs `split_pipeline_specs`); a
+// stream whose model fits one buffer runs pipelines without that code (on
+// a CPU driver, code skipped at run time still costs its instructions).
+layout(constant_id = 8) const bool SPLIT_MODEL = false;
 
 // Quads of the frame, the last one partial where the pixel count is not a
 // multiple of 4.

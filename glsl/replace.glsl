@@ -8,6 +8,40 @@
 // (a GPU: a grid walks the frame's list) and learn.comp (a CPU device:
 // each workgroup learns the quads it listed itself).
 
+// The slot loop over model buffer D (a constant), its slots below the
+// bound (common.glsl `chunk_slots`), and the replacements into it.
+#define REPLACE_SLOTS(D) { \
+    ChunkSlots cs = chunk_slots(texels, D, bound); \
+    for (uint i = cs.first; i < cs.end; ++i) { \
+        int mi = chunk_texel(cs, i); \
+        uvec4 pq = imageLoad(protos4_t[D], mi); \
+        vec4 w0 = imageLoad(weights4_t[D], mi); \
+        vec4 w = w0; \
+        [[unroll]] for (int c = 0; c < 4; ++c) { \
+            bool learns = ((known >> uint(c)) & 1u) == 0u; \
+            bool occ = (pq[c] & OCCUPIED) != 0u; \
+            float wc = decayed_weight(w0[c], bt[c], decay[c], i == winner[c]); \
+            bool upd = learns && occ; \
+            w[c] = upd ? wc : w0[c]; \
+            empty[c] = learns && !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c]; \
+            float key = eq3 ? abs(wc - 0.5) : wc; \
+            bool better = upd && key < victim_key[c]; \
+            victim_key[c] = better ? key : victim_key[c]; \
+            victim[c] = better ? i : victim[c]; \
+        } \
+        weights_c[D].weights4[mi] = w; \
+    } \
+}
+#define REPLACE_STORE(D) { \
+    [[unroll]] for (int c = 0; c < 4; ++c) { \
+        uint i = target[c]; \
+        if (i != 0xFFFFFFFFu && model_buffer(model_group(i)) == D) { \
+            protos_c[D].protos[model_index(i, p0 + uint(c))] = (f[c] & 0x00FFFFFFu) | OCCUPIED; \
+            weights_c[D].weights4[slot_texel(texels, i)][c] = w_new[c]; \
+        } \
+    } \
+}
+
 // Learns quad q (pixels 4q .. 4q + 3) whole.
 void replace_quad(uint q) {
     uint p0 = q << 2;
@@ -31,28 +65,18 @@ void replace_quad(uint q) {
     // Slots from slots_bound(q) on are empty for all four pixels.
     uint bound = slots_bound(q);
     SlotTexels texels = slot_texels(q);
-    for (uint i = 0u; i < bound; ++i) {
-        int mi = slot_texel(texels, i);
-        uvec4 pq = imageLoad(protos4_t, mi);
-        vec4 w0 = imageLoad(weights4_t, mi);
-        vec4 w = w0;
-        [[unroll]] for (int c = 0; c < 4; ++c) {
-            bool learns = ((known >> uint(c)) & 1u) == 0u;
-            bool occ = (pq[c] & OCCUPIED) != 0u;
-            float wc = decayed_weight(w0[c], bt[c], decay[c], i == winner[c]);
-            bool upd = learns && occ;
-            w[c] = upd ? wc : w0[c];
-            empty[c] = learns && !occ && empty[c] == 0xFFFFFFFFu ? i : empty[c];
-            float key = eq3 ? abs(wc - 0.5) : wc;
-            bool better = upd && key < victim_key[c];
-            victim_key[c] = better ? key : victim_key[c];
-            victim[c] = better ? i : victim[c];
-        }
-        weights4[mi] = w;
+    REPLACE_SLOTS(0u)
+    if (SPLIT_MODEL) {
+        REPLACE_SLOTS(1u) REPLACE_SLOTS(2u) REPLACE_SLOTS(3u) REPLACE_SLOTS(4u)
+        REPLACE_SLOTS(5u) REPLACE_SLOTS(6u) REPLACE_SLOTS(7u)
     }
     uvec4 f = imageLoad(frame4_t, int(q));
     uint slots = imageLoad(slots_t, int(q)).r;
     uint slots_out = slots;
+    // The slot each pixel replaces (none: ~0) and its new weight, stored
+    // below, buffer by buffer.
+    uvec4 target = uvec4(0xFFFFFFFFu);
+    vec4 w_new = vec4(0.0);
     [[unroll]] for (int c = 0; c < 4; ++c) {
         // No empty slot below the pixel's count: the count itself is the
         // first empty slot, if there is one.
@@ -65,14 +89,19 @@ void replace_quad(uint q) {
         if (learns && !is_active && allowed) {
             uint i = empty[c] != 0xFFFFFFFFu ? empty[c] : victim[c];
             if (i != 0xFFFFFFFFu) {
-                protos[model_index(i, p0 + uint(c))] = (f[c] & 0x00FFFFFFu) | OCCUPIED;
-                weights4[slot_texel(texels, i)][c] =
-                    (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb[c]) : pc.w_new;
+                target[c] = i;
+                w_new[c] = (pc.flags & FLAG_POSTERIOR) != 0u ? max(pc.w_new, pb[c]) : pc.w_new;
                 uint shift = 8u * uint(c);
                 uint n = (slots >> shift) & 0xFFu;
                 slots_out = (slots_out & ~(0xFFu << shift)) | (max(n, i + 1u) << shift);
             }
         }
+    }
+    // The replacements, stored buffer by buffer (constant indices).
+    REPLACE_STORE(0u)
+    if (SPLIT_MODEL) {
+        REPLACE_STORE(1u) REPLACE_STORE(2u) REPLACE_STORE(3u) REPLACE_STORE(4u)
+        REPLACE_STORE(5u) REPLACE_STORE(6u) REPLACE_STORE(7u)
     }
     if (slots_out != slots) {
         slots4[q] = slots_out;

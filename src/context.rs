@@ -2,6 +2,7 @@
 //! pipelines and profile, owned by an engine and shared by its streams.
 
 use std::mem::ManuallyDrop;
+use std::sync::atomic::AtomicU64;
 use std::sync::{Mutex, MutexGuard};
 
 use ash::vk;
@@ -25,6 +26,9 @@ pub(crate) struct Context {
     pub profile: Profile,
     pub info: DeviceInfo,
     pub limits: vk::PhysicalDeviceLimits,
+    /// The most bytes of one model buffer of a stream created from now
+    /// on, besides the device's limits (tests: `testing::cap_model_chunks`).
+    pub model_chunk_cap: AtomicU64,
     pub timestamps: bool,
     pub timestamp_mask: u64,
     /// False for a caller's device: riskseg destroys only what it made.

@@ -2,6 +2,7 @@
 //! (src/context.rs), shared by every stream created from it.
 
 use std::mem::ManuallyDrop;
+use std::sync::atomic::AtomicU64;
 use std::sync::{Arc, Mutex};
 
 use ash::vk;
@@ -164,6 +165,10 @@ impl Engine {
                 unsafe { device.destroy_device(None) }
             }
         };
+        if let Err(e) = crate::vk::pipeline::check_limits(&caps.info.name, &caps.props.limits) {
+            cleanup(&device);
+            return Err(e);
+        }
         let allocator = match Allocator::new(&AllocatorCreateDesc {
             instance: instance.instance.clone(),
             device: device.clone(),
@@ -216,6 +221,7 @@ impl Engine {
             profile,
             info: caps.info,
             limits: caps.props.limits,
+            model_chunk_cap: AtomicU64::new(u64::MAX),
             timestamps: bits > 0,
             timestamp_mask: if bits >= 64 {
                 u64::MAX

@@ -21,9 +21,11 @@ pub enum Buf {
     Frame = 0,
     /// Prototypes, packed RGBA8, the slots in two halves, each
     /// prototype-major within 32-pixel blocks
-    /// ([`model_index`](crate::layout::model_index)), 4k B/px.
+    /// ([`model_index`](crate::layout::model_index)), 4k B/px; where that
+    /// exceeds a buffer, groups of slots in buffers of their own
+    /// ([`ModelChunks`](crate::layout::ModelChunks)), this the first.
     Protos = 1,
-    /// Weights, f32, laid out as the prototypes, 4k B/px.
+    /// Weights, f32, laid out (and split) as the prototypes, 4k B/px.
     Weights = 2,
     /// Edge flags, 1 bit/px.
     Bits = 3,
@@ -249,6 +251,10 @@ const REPLACE: KernelInfo = KernelInfo {
 pub(crate) struct PipelineSpec {
     pub kernel: Kernel,
     pub wide: bool,
+    /// The model split over several buffers: specialization constant
+    /// `SPLIT_MODEL` (glsl/common.glsl) set, for the kernels that read the
+    /// model ([`split_pipeline_specs`]).
+    pub split: bool,
     pub spirv: &'static [u32],
     pub spec: Vec<u32>,
 }
@@ -264,6 +270,7 @@ pub(crate) fn pipeline_specs(profile: &Profile) -> Vec<PipelineSpec> {
     let one = |kernel, spirv| PipelineSpec {
         kernel,
         wide: false,
+        split: false,
         spirv,
         spec: vec![wg],
     };
@@ -277,6 +284,7 @@ pub(crate) fn pipeline_specs(profile: &Profile) -> Vec<PipelineSpec> {
                 specs.push(PipelineSpec {
                     kernel: Kernel::Anneal,
                     wide,
+                    split: false,
                     spirv: shaders::ANNEAL_PORTABLE,
                     // ROWS and HALO only size the rows path's shared
                     // memory, which the tiles path leaves unused.
@@ -292,6 +300,7 @@ pub(crate) fn pipeline_specs(profile: &Profile) -> Vec<PipelineSpec> {
         } => specs.push(PipelineSpec {
             kernel: Kernel::Anneal,
             wide: false,
+            split: false,
             spirv: if subgroups {
                 shaders::ANNEAL
             } else {
@@ -304,6 +313,7 @@ pub(crate) fn pipeline_specs(profile: &Profile) -> Vec<PipelineSpec> {
     specs.push(PipelineSpec {
         kernel: Kernel::Learn,
         wide: false,
+        split: false,
         spirv: shaders::LEARN,
         spec: vec![wg, run, profile.lanes()],
     });
@@ -312,6 +322,23 @@ pub(crate) fn pipeline_specs(profile: &Profile) -> Vec<PipelineSpec> {
     }
     specs
 }
+
+/// The pipelines of the kernels that read the model, built where a
+/// stream's model is split over several buffers (src/layout.rs
+/// `ModelChunks`): their slot loops then also walk the buffers past the
+/// first, code that a stream whose model fits one buffer does not run (on
+/// a CPU driver, code skipped at run time still costs its instructions).
+pub(crate) fn split_pipeline_specs(profile: &Profile) -> Vec<PipelineSpec> {
+    let model = [Kernel::Classify, Kernel::Learn, Kernel::Replace];
+    pipeline_specs(profile)
+        .into_iter()
+        .filter(|s| model.contains(&s.kernel))
+        .map(|s| PipelineSpec { split: true, ..s })
+        .collect()
+}
+
+/// Specialization constant `SPLIT_MODEL` (glsl/common.glsl).
+pub(crate) const SPLIT_MODEL_ID: u32 = 8;
 
 /// Push constants of every kernel; layout of `Push` in glsl/common.glsl.
 #[repr(C)]
@@ -344,10 +371,18 @@ pub(crate) struct Push {
     pub calibration_b: f32,
     /// Tile height of the annealing kernel's tiles path (`tile_rows`).
     pub tile_rows: u32,
+    /// The model's split over buffers (src/layout.rs `ModelChunks`):
+    /// slots per group, the group multiplier, the last group, its first
+    /// block, and the buffers.
+    pub model_per: u32,
+    pub model_mul: u32,
+    pub model_last: u32,
+    pub model_base: u32,
+    pub model_buffers: u32,
 }
 
 /// Size of the push-constant block.
-pub(crate) const PUSH_SIZE: u32 = 92;
+pub(crate) const PUSH_SIZE: u32 = 112;
 const _: () = assert!(std::mem::size_of::<Push>() == PUSH_SIZE as usize);
 
 const FLAG_CONDITIONAL: u32 = 1;
@@ -401,6 +436,11 @@ impl Push {
             calibration_a: params.calibration_a,
             calibration_b: params.calibration_b,
             tile_rows: 0,
+            model_per: 0,
+            model_mul: 0,
+            model_last: 0,
+            model_base: 0,
+            model_buffers: 0,
         }
     }
 

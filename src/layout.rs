@@ -63,20 +63,154 @@ pub fn model_index(i: usize, p: usize, k: usize, n: usize) -> usize {
     block * 32 + (p & 31)
 }
 
-/// The model in the device's layout: `k·ceil(n/32)·32` words, prototypes
-/// or weights (as bits), every padding word 0.
-pub fn to_device(words: &[u32], k: usize, n: usize) -> Vec<u32> {
-    let mut dev = vec![0u32; k * n.next_multiple_of(32)];
-    for (j, &word) in words.iter().enumerate().take(k * n) {
-        dev[model_index(j / n, j % n, k, n)] = word;
+/// Model buffers a stream binds at most, per model array (prototypes,
+/// weights): the size of the descriptor arrays of glsl/common.glsl
+/// (`MODEL_CHUNKS`).
+pub const MODEL_CHUNKS: usize = 8;
+
+/// How the model's slots are split over device buffers (chunks), each
+/// within the device's maxStorageBufferRange and maxTexelBufferElements.
+///
+/// The slots form groups of `per` slots (the last group may have fewer),
+/// each group prototype-major within 32-pixel blocks. Where the whole
+/// model fits one buffer there are two groups, the halves of
+/// [`model_index`], in that one buffer (`buffers == 1`): today's layout.
+/// Otherwise every group is a buffer of its own, from block 0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ModelChunks {
+    /// Prototypes per pixel.
+    pub k: usize,
+    /// Pixels.
+    pub npix: usize,
+    /// Slots per group (all but the last).
+    pub per: usize,
+    /// Groups of slots.
+    pub groups: usize,
+    /// Buffers: 1 (both groups in it) or `groups`.
+    pub buffers: usize,
+}
+
+impl ModelChunks {
+    /// The split of a model of `k` slots for `npix` pixels into buffers of
+    /// at most `max_bytes` bytes and `max_texels` one-word texels, or why
+    /// there is none.
+    pub fn new(k: usize, npix: usize, max_bytes: u64, max_texels: u64) -> Result<Self, String> {
+        let words = npix.next_multiple_of(32) as u64;
+        let one = ModelChunks {
+            k,
+            npix,
+            per: k.div_ceil(2),
+            groups: 2,
+            buffers: 1,
+        };
+        if 4 * k as u64 * words <= max_bytes && k as u64 * words <= max_texels {
+            return Ok(one);
+        }
+        let fit = (max_bytes / (4 * words)).min(max_texels / words) as usize;
+        if fit == 0 {
+            return Err(format!(
+                "one prototype slot of every pixel takes {} MiB, over the device's \
+                 largest buffer ({} MiB)",
+                mib(4 * words),
+                mib(max_bytes.min(4 * max_texels))
+            ));
+        }
+        let groups = k.div_ceil(fit);
+        if groups > MODEL_CHUNKS {
+            return Err(format!(
+                "one buffer of the device ({} MiB) holds {fit} of the {k} prototype slots, \
+                 so the model needs {groups} buffers, more than the {MODEL_CHUNKS} a stream \
+                 binds",
+                mib(max_bytes.min(4 * max_texels))
+            ));
+        }
+        let per = k.div_ceil(groups);
+        Ok(ModelChunks {
+            per,
+            groups: k.div_ceil(per),
+            buffers: k.div_ceil(per),
+            ..one
+        })
+    }
+
+    /// Slots of group `g`.
+    pub fn slots(&self, g: usize) -> usize {
+        if g + 1 < self.groups {
+            self.per
+        } else {
+            self.k - (self.groups - 1) * self.per
+        }
+    }
+
+    /// The first block of the last group in its buffer: after the first
+    /// half where both share one buffer.
+    pub fn last_base(&self) -> usize {
+        if self.buffers == 1 {
+            self.npix.div_ceil(32) * self.per
+        } else {
+            0
+        }
+    }
+
+    /// `u32` words of buffer `j`.
+    pub fn words(&self, j: usize) -> usize {
+        let slots = if self.buffers == 1 {
+            self.k
+        } else {
+            self.slots(j)
+        };
+        slots * self.npix.next_multiple_of(32)
+    }
+
+    /// (buffer, word) of slot `i` of pixel `p` (glsl/common.glsl
+    /// `model_block`). With one buffer the word is [`model_index`]'s.
+    pub fn locate(&self, i: usize, p: usize) -> (usize, usize) {
+        let g = i / self.per;
+        let base = if g + 1 < self.groups {
+            0
+        } else {
+            self.last_base()
+        };
+        let block = base + (p >> 5) * self.slots(g) + (i - g * self.per);
+        let buffer = if self.buffers == 1 { 0 } else { g };
+        (buffer, block * 32 + (p & 31))
+    }
+
+    /// The shaders' multiplier for the group of a slot without division:
+    /// `(i * mul) >> 8 == i / per` for every slot `i < 16` (`per <= 8`).
+    pub fn mul(&self) -> u32 {
+        256u32.div_ceil(self.per as u32)
+    }
+}
+
+fn mib(bytes: u64) -> u64 {
+    bytes.div_ceil(1 << 20)
+}
+
+/// The model in the device's layout, one `Vec` per buffer of `chunks`:
+/// prototypes or weights (as bits), every padding word 0.
+pub fn to_device(words: &[u32], chunks: &ModelChunks) -> Vec<Vec<u32>> {
+    let n = chunks.npix;
+    let mut dev: Vec<Vec<u32>> = (0..chunks.buffers)
+        .map(|j| vec![0u32; chunks.words(j)])
+        .collect();
+    for (j, &word) in words.iter().enumerate().take(chunks.k * n) {
+        let (b, w) = chunks.locate(j / n, j % n);
+        dev[b][w] = word;
     }
     dev
 }
 
-/// The inverse of [`to_device`]: prototype-major words of `n` pixels.
-pub fn from_device(dev: &[u32], k: usize, n: usize) -> Vec<u32> {
-    (0..k)
-        .flat_map(|i| (0..n).map(move |p| dev.get(model_index(i, p, k, n)).copied().unwrap_or(0)))
+/// The inverse of [`to_device`]: prototype-major words of the pixels.
+pub fn from_device(dev: &[Vec<u32>], chunks: &ModelChunks) -> Vec<u32> {
+    let n = chunks.npix;
+    (0..chunks.k)
+        .flat_map(|i| {
+            (0..n).map(move |p| {
+                let (b, w) = chunks.locate(i, p);
+                dev.get(b).and_then(|d| d.get(w)).copied().unwrap_or(0)
+            })
+        })
         .collect()
 }
 
@@ -132,8 +266,58 @@ mod tests {
                 let h = k.div_ceil(2);
                 assert_eq!(model_index(h - 1, 0, k, n), (h - 1) * 32);
                 let words: Vec<u32> = (0..(k * n) as u32).collect();
-                assert_eq!(from_device(&to_device(&words, k, n), k, n), words);
+                let one = ModelChunks::new(k, n, u64::MAX, u64::MAX).unwrap();
+                assert_eq!(one.buffers, 1);
+                let dev = to_device(&words, &one);
+                assert_eq!(from_device(&dev, &one), words);
+                for (j, &w) in words.iter().enumerate() {
+                    assert_eq!(dev[0][model_index(j / n, j % n, k, n)], w);
+                }
             }
         }
+    }
+
+    #[test]
+    fn chunks_split_the_slots_into_buffers_that_fit() {
+        for k in [1usize, 2, 3, 10, 16] {
+            for n in [1usize, 33, 1000, 3072] {
+                let slot = 4 * n.next_multiple_of(32) as u64;
+                for fit in 1..=k as u64 {
+                    let Ok(c) = ModelChunks::new(k, n, fit * slot + 3, u64::MAX) else {
+                        assert!(k.div_ceil(fit as usize) > MODEL_CHUNKS);
+                        continue;
+                    };
+                    assert!(c.buffers <= MODEL_CHUNKS && c.per <= 8, "{c:?}");
+                    for j in 0..c.buffers {
+                        assert!(4 * c.words(j) as u64 <= fit * slot + 3, "{c:?}");
+                    }
+                    for i in 0..16u32 {
+                        assert_eq!((i * c.mul()) >> 8, i / c.per as u32, "{c:?}");
+                    }
+                    let mut seen: Vec<Vec<bool>> =
+                        (0..c.buffers).map(|j| vec![false; c.words(j)]).collect();
+                    for i in 0..k {
+                        for p in 0..n {
+                            let (b, w) = c.locate(i, p);
+                            assert!(!seen[b][w], "{c:?}: slot {i} of pixel {p}");
+                            seen[b][w] = true;
+                        }
+                    }
+                    let words: Vec<u32> = (0..(k * n) as u32).collect();
+                    assert_eq!(from_device(&to_device(&words, &c), &c), words);
+                }
+            }
+        }
+        assert!(ModelChunks::new(16, 1000, 4 * 1024, u64::MAX).is_err());
+    }
+
+    #[test]
+    fn the_shaders_declare_the_same_split() {
+        let common = include_str!("../glsl/common.glsl");
+        let chunks = format!("const uint MODEL_CHUNKS = {MODEL_CHUNKS}u;");
+        assert!(common.contains(&chunks), "{chunks}");
+        let id = crate::kernels::SPLIT_MODEL_ID;
+        let split = format!("layout(constant_id = {id}) const bool SPLIT_MODEL");
+        assert!(common.contains(&split), "{split}");
     }
 }

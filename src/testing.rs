@@ -3,7 +3,7 @@
 //! GPU runs, and expose what a test checks against the reference.
 
 pub use crate::kernels::Buf;
-pub use crate::layout::{model_index, slots_in_use, words};
+pub use crate::layout::{model_index, slots_in_use, words, ModelChunks, MODEL_CHUNKS};
 pub use crate::profile::GpuPaths;
 pub use crate::stream::pack_rgba_row;
 pub use crate::vk::memory::inject_allocation_failure;
@@ -29,4 +29,20 @@ pub fn paths(engine: &Engine) -> (GpuPaths, bool) {
         },
         p.uses_subgroups(),
     )
+}
+
+/// Caps the bytes of each model buffer of the streams `engine` creates
+/// from now on (below the device's limits), so that a small frame's model
+/// spans several buffers; `None` lifts the cap.
+pub fn cap_model_chunks(engine: &Engine, bytes: Option<u64>) {
+    let cap = bytes.unwrap_or(u64::MAX);
+    engine
+        .ctx
+        .model_chunk_cap
+        .store(cap, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// How the model of `stream` is split over buffers.
+pub fn model_chunks(stream: &crate::Stream) -> ModelChunks {
+    stream.model_chunks()
 }

@@ -9,7 +9,7 @@ mod common;
 
 use common::{seed, Rng};
 use riskseg::reference::{self, Reference};
-use riskseg::{Engine, Learning, Params};
+use riskseg::{testing, Engine, Learning, Params};
 
 /// A textured static background (fixed per pixel) with sensor noise, and
 /// optionally a solid square of `color` at (x, y).
@@ -76,6 +76,21 @@ fn gpu_follows_reference_frame_by_frame_gpu_learning() {
 #[test]
 fn gpu_follows_reference_frame_by_frame_gpu_configuration() {
     follows_reference_on(common::gpu_engine(false), 36, 29);
+}
+
+/// The model split over buffers (`testing::cap_model_chunks`): at 37 x 29
+/// and k = 10, four buffers of 3, 3, 3 and 1 slots; on the CPU device's
+/// paths and on a GPU's.
+#[test]
+fn gpu_follows_reference_with_a_split_model() {
+    for engine in [common::engine(), common::gpu_engine(false)] {
+        let slot = 4 * (37u64 * 29).next_multiple_of(32);
+        testing::cap_model_chunks(&engine, Some(3 * slot));
+        let s = engine.create_stream(37, 29, &Params::default()).unwrap();
+        assert_eq!(testing::model_chunks(&s).buffers, 4);
+        drop(s);
+        follows_reference_on(engine, 37, 29);
+    }
 }
 
 /// The quad path's sequences again where llvmpipe is 4 and 16 lanes wide

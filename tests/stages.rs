@@ -429,17 +429,26 @@ fn validation_canary_records_errors() {
 /// checked too.
 #[test]
 fn learn_replaces_every_quad_of_a_full_model() {
-    check_full_replacement(false);
+    check_full_replacement(false, false);
 }
 
 /// The same through the GPU's learning (replace's fixed grid walking one
 /// list), which a CPU device runs only when the test forces it.
 #[test]
 fn learn_replaces_every_quad_of_a_full_model_gpu_learning() {
-    check_full_replacement(true);
+    check_full_replacement(true, false);
 }
 
-fn check_full_replacement(gpu_learning: bool) {
+/// Both again with the model split over six buffers (3 slots each, the
+/// last 1; `testing::cap_model_chunks`) at 64 x 48: replacement stores
+/// into every buffer.
+#[test]
+fn learn_replaces_every_quad_of_a_split_model() {
+    check_full_replacement(false, true);
+    check_full_replacement(true, true);
+}
+
+fn check_full_replacement(gpu_learning: bool, split: bool) {
     let (engine, name) = if gpu_learning {
         (
             common::gpu_learning_engine(),
@@ -452,7 +461,7 @@ fn check_full_replacement(gpu_learning: bool) {
         )
     };
     let mut rng = Rng::new(seed(name));
-    let (w, h) = (1920u32, 1080u32);
+    let (w, h) = if split { (64u32, 48) } else { (1920u32, 1080) };
     let n = (w * h) as usize;
     let params = Params {
         k: 16,
@@ -460,7 +469,12 @@ fn check_full_replacement(gpu_learning: bool) {
         ..Params::default()
     };
     let k = params.k as usize;
+    if split {
+        testing::cap_model_chunks(&engine, Some(3 * 4 * u64::from(w * h)));
+    }
     let mut s = engine.create_stream(w, h, &params).unwrap();
+    let buffers = testing::model_chunks(&s).buffers;
+    assert_eq!(buffers, if split { 6 } else { 1 });
     s.set_frame_index(1_000);
     let frame = blocky_frame(&mut rng, w, h);
     let mut model = Model::empty(n, k);
@@ -495,7 +509,7 @@ fn check_full_replacement(gpu_learning: bool) {
     let mode = learn::FrameLearning::for_frame(&params, 1_000);
     let want_out = learn::learn(&frame, &pb, &aux, &known, &mut model, &params, mode);
     // Every output pixel, which learn writes in runs on a CPU device.
-    assert_close("1920x1080: calibrated output", &out, &want_out, TOL);
+    assert_close(&format!("{w}x{h}: calibrated output"), &out, &want_out, TOL);
     let wrong = (0..n * k)
         .filter(|&j| got.protos[j] != model.protos[j])
         .count();

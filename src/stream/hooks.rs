@@ -65,21 +65,69 @@ impl Stream {
         final_route(self.anneal_dispatches()).2
     }
 
-    /// Fills a device buffer with a repeated 32-bit pattern (tests poison
-    /// outputs with 0xFFFF_FFFF, a NaN, before a dispatch).
-    #[doc(hidden)]
-    pub fn fill_buffer(&mut self, b: Buf, pattern: u32) -> Result<()> {
-        let dst = self.bufs[b as usize].buffer;
-        self.one_off(|d, cb| {
-            // SAFETY: recording command buffer, valid buffer.
-            unsafe { d.cmd_fill_buffer(cb, dst, 0, vk::WHOLE_SIZE, pattern) }
-        })
+    /// The device buffers behind `b`: the model's are split over
+    /// `chunks.buffers` buffers (in order), every other is one.
+    fn handles(&self, b: Buf) -> Vec<(vk::Buffer, u64)> {
+        let n = match b {
+            Buf::Protos | Buf::Weights => self.chunks.buffers,
+            _ => 1,
+        };
+        (0..n)
+            .map(|j| {
+                let buf = self.model_buffer(b, j);
+                (buf.buffer, buf.size)
+            })
+            .collect()
     }
 
-    /// Copies `bytes` into the start of a device buffer (tests).
+    /// Fills a device buffer with a repeated 32-bit pattern (tests poison
+    /// outputs with 0xFFFF_FFFF, a NaN, before a dispatch); all of the
+    /// model's buffers for `Buf::Protos` and `Buf::Weights`.
     #[doc(hidden)]
-    pub fn write_buffer(&mut self, b: Buf, bytes: &[u8]) -> Result<()> {
-        let size = self.bufs[b as usize].size;
+    pub fn fill_buffer(&mut self, b: Buf, pattern: u32) -> Result<()> {
+        for (dst, _) in self.handles(b) {
+            self.one_off(|d, cb| {
+                // SAFETY: recording command buffer, valid buffer.
+                unsafe { d.cmd_fill_buffer(cb, dst, 0, vk::WHOLE_SIZE, pattern) }
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Copies `bytes` into the start of a device buffer (tests); the
+    /// model's buffers one after the other.
+    #[doc(hidden)]
+    pub fn write_buffer(&mut self, b: Buf, mut bytes: &[u8]) -> Result<()> {
+        let handles = self.handles(b);
+        let total: u64 = handles.iter().map(|h| h.1).sum();
+        if bytes.len() as u64 > total {
+            return Err(Error::BufferLength {
+                what: "buffer contents",
+                expected: total as usize,
+                got: bytes.len(),
+            });
+        }
+        for (buffer, size) in handles {
+            let (head, tail) = bytes.split_at(bytes.len().min(size as usize));
+            self.write_raw(buffer, size, head)?;
+            bytes = tail;
+        }
+        Ok(())
+    }
+
+    /// Reads a whole device buffer back (tests); the model's buffers one
+    /// after the other.
+    #[doc(hidden)]
+    pub fn read_buffer(&mut self, b: Buf) -> Result<Vec<u8>> {
+        let mut out = Vec::new();
+        for (buffer, size) in self.handles(b) {
+            out.extend(self.read_raw(buffer, size)?);
+        }
+        Ok(out)
+    }
+
+    /// Copies `bytes` into the start of `dst`, a buffer of `size` bytes.
+    pub(super) fn write_raw(&mut self, dst: vk::Buffer, size: u64, bytes: &[u8]) -> Result<()> {
         if bytes.len() as u64 > size {
             return Err(Error::BufferLength {
                 what: "buffer contents",
@@ -105,11 +153,7 @@ impl Stream {
         if let Some(m) = staging.mapped_mut() {
             m[..bytes.len()].copy_from_slice(bytes);
         }
-        let (src, dst, n) = (
-            staging.buffer,
-            self.bufs[b as usize].buffer,
-            bytes.len() as u64,
-        );
+        let (src, n) = (staging.buffer, bytes.len() as u64);
         let r = self.one_off(|d, cb| {
             let region = [vk::BufferCopy::default().size(n)];
             // SAFETY: recording command buffer, valid buffers.
@@ -119,10 +163,8 @@ impl Stream {
         r
     }
 
-    /// Reads a whole device buffer back (tests).
-    #[doc(hidden)]
-    pub fn read_buffer(&mut self, b: Buf) -> Result<Vec<u8>> {
-        let size = self.bufs[b as usize].size;
+    /// Reads `src`, a buffer of `size` bytes, back whole.
+    pub(super) fn read_raw(&mut self, src: vk::Buffer, size: u64) -> Result<Vec<u8>> {
         let ctx = self.ctx.clone();
         let mut staging = {
             let mut alloc = ctx.allocator();
@@ -135,7 +177,7 @@ impl Stream {
                 MemoryLocation::GpuToCpu,
             )?
         };
-        let (src, dst) = (self.bufs[b as usize].buffer, staging.buffer);
+        let dst = staging.buffer;
         let r = self.one_off(|d, cb| {
             let region = [vk::BufferCopy::default().size(size)];
             // SAFETY: recording command buffer, valid buffers.

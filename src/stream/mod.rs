@@ -23,7 +23,9 @@ pub use pack::{pack_rgba_row, FrameInput, PixelFormat};
 
 use crate::context::Context;
 use crate::error::{Error, Result};
-use crate::kernels::Buf;
+use crate::kernels::{split_pipeline_specs, Buf, ALL_BUFS};
+use crate::layout::ModelChunks;
+use std::sync::atomic::Ordering;
 
 use crate::params::{FrameLearning, Params};
 use crate::plan::{replace_lists, Geometry, Io, Plan, PlanSpec};
@@ -89,6 +91,12 @@ pub struct Stream {
     bufs: Vec<Buffer>,
     /// Read-only texel views of the buffers, in `TEXEL_VIEWS` order.
     views: [vk::BufferView; TEXEL_VIEWS.len()],
+    /// How the model is split over buffers: `bufs` holds buffer 0 of the
+    /// prototypes and weights, `chunk_bufs` the others (prototypes,
+    /// weights), `chunk_views` their four-texel views.
+    chunks: ModelChunks,
+    chunk_bufs: Vec<[Buffer; 2]>,
+    chunk_views: Vec<[vk::BufferView; 2]>,
     desc_pool: vk::DescriptorPool,
     /// The frames in flight, used in turn: submitted frames are
     /// `slots[head]`, `slots[head + 1]`, … (`count` of them, mod
@@ -152,20 +160,42 @@ impl Stream {
                 "{npix} pixels exceed the 2^31 the shaders index"
             )));
         }
-        let largest = Buf::Weights.bytes(npix, k, 1);
-        if largest > range {
+        // The frame-sized buffers (4 B/px) and their one-texel views.
+        let frame = Buf::Frame.bytes(npix, k, 1);
+        if frame > range {
             return Err(bad(format!(
-                "the {k} prototype weights take {largest} bytes, over the device's \
-                 maxStorageBufferRange of {range}"
+                "a {frame}-byte frame buffer is over the device's maxStorageBufferRange \
+                 of {range}"
             )));
         }
         let texels = u64::from(ctx.limits.max_texel_buffer_elements);
-        let model_texels = k * npix.next_multiple_of(32);
-        if model_texels > texels {
+        if frame / 4 > texels {
             return Err(bad(format!(
-                "the {k} prototypes per pixel take {model_texels} texels, over the \
-                 device's maxTexelBufferElements of {texels}"
+                "{} texels per frame buffer are over the device's \
+                 maxTexelBufferElements of {texels}",
+                frame / 4
             )));
+        }
+        // The model, split over as many buffers as the limits need.
+        let cap = ctx.model_chunk_cap.load(Ordering::Relaxed).min(range);
+        let chunks = ModelChunks::new(params.k as usize, npix as usize, cap, texels)
+            .map_err(|why| bad(format!("at k = {k}, {why}")))?;
+        let need = device_bytes(npix, k);
+        // The largest device-local heap (the largest heap if none is).
+        let heaps = &ctx.info.heaps;
+        let local = heaps.iter().filter(|h| h.1).map(|h| h.0).max();
+        let heap = local.unwrap_or_else(|| heaps.iter().map(|h| h.0).max().unwrap_or(0));
+        if need > heap {
+            return Err(bad(format!(
+                "{width}x{height} at k = {k} needs {} MiB of device memory; the device has \
+                 {} MiB",
+                need.div_ceil(1 << 20),
+                heap >> 20
+            )));
+        }
+        if chunks.buffers > 1 {
+            let specs = split_pipeline_specs(&ctx.profile);
+            ctx.pipelines.ensure_split(&ctx.device, &specs)?;
         }
         let profile = ctx.profile;
         let wg = u64::from(profile.workgroup);
@@ -214,6 +244,9 @@ impl Stream {
             frame_index: 0,
             timings: true,
             direct,
+            chunks,
+            chunk_bufs: Vec::new(),
+            chunk_views: Vec::new(),
             frame_plan: Plan::build(&profile, &geometry, PlanSpec::frame(own_io)),
             external_plan: Plan::build(&profile, &geometry, PlanSpec::frame(Io::External)),
             flush_plan: Plan::flush(&profile, &geometry),
@@ -299,6 +332,20 @@ impl Stream {
         self.frame_index = index;
     }
 
+    /// How the model is split over buffers.
+    pub(crate) fn model_chunks(&self) -> crate::layout::ModelChunks {
+        self.chunks
+    }
+
+    /// Buffer `j` of the model's prototypes or weights (`b`), `j <
+    /// chunks.buffers`.
+    pub(crate) fn model_buffer(&self, b: Buf, j: usize) -> &Buffer {
+        match j.checked_sub(1) {
+            None => &self.bufs[b as usize],
+            Some(i) => &self.chunk_bufs[i][usize::from(b == Buf::Weights)],
+        }
+    }
+
     fn npix(&self) -> usize {
         self.width as usize * self.height as usize
     }
@@ -308,7 +355,8 @@ impl Stream {
     /// upload and readback buffers, and on a CPU device the frame and mask
     /// buffers of the slots after the first (docs/algorithm.md §1).
     pub fn memory_bytes(&self) -> (u64, u64) {
-        let dev = self.bufs.iter().map(|b| b.size).sum();
+        let chunks = self.chunk_bufs.iter().flatten();
+        let dev = self.bufs.iter().chain(chunks).map(|b| b.size).sum();
         let host = self.slots.iter();
         let host = host.map(|s| s.upload.size + s.readback.size + s.frame.size + s.mask.size);
         (dev, host.sum())
@@ -555,6 +603,12 @@ impl Stream {
         self.deferred = None;
         Ok(())
     }
+}
+
+/// Device bytes of a stream's persistent buffers (the model whole: its
+/// split adds no padding; the replacement counts' few words left out).
+fn device_bytes(npix: u64, k: u64) -> u64 {
+    ALL_BUFS.iter().map(|b| b.bytes(npix, k, 1)).sum()
 }
 
 /// A host-visible buffer of the stream without a mapping.

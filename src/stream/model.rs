@@ -10,6 +10,7 @@ impl Stream {
     /// Empties the model: every prototype slot free, every weight 0, frame
     /// counter 0.
     pub fn clear_model(&mut self) -> Result<()> {
+        // Every buffer of the model (`fill_buffer` fills them all).
         self.fill_buffer(Buf::Protos, 0)?;
         self.fill_buffer(Buf::Weights, 0)?;
         self.fill_buffer(Buf::Slots, 0)?;
@@ -26,8 +27,9 @@ impl Stream {
     pub fn model(&mut self) -> Result<Model> {
         self.apply_deferred()?;
         let (n, k) = (self.npix(), self.params.k as usize);
-        let protos = layout::from_device(&layout::words(&self.read_buffer(Buf::Protos)?), k, n);
-        let weights = layout::from_device(&layout::words(&self.read_buffer(Buf::Weights)?), k, n)
+        let chunks = self.chunks;
+        let protos = layout::from_device(&self.read_model(Buf::Protos)?, &chunks);
+        let weights = layout::from_device(&self.read_model(Buf::Weights)?, &chunks)
             .into_iter()
             .map(f32::from_bits)
             .collect();
@@ -37,6 +39,17 @@ impl Stream {
             protos,
             weights,
         })
+    }
+
+    /// The words of every buffer of the model's prototypes or weights.
+    fn read_model(&mut self, b: Buf) -> Result<Vec<Vec<u32>>> {
+        (0..self.chunks.buffers)
+            .map(|j| {
+                let buffer = self.model_buffer(b, j);
+                let (handle, size) = (buffer.buffer, buffer.size);
+                Ok(layout::words(&self.read_raw(handle, size)?))
+            })
+            .collect()
     }
 
     /// Replaces the model on the GPU.
@@ -54,10 +67,14 @@ impl Stream {
             });
         }
         let weights: Vec<u32> = model.weights.iter().map(|w| w.to_bits()).collect();
-        let p = layout::bytes(&layout::to_device(&model.protos, k, n));
-        let w = layout::bytes(&layout::to_device(&weights, k, n));
-        self.write_buffer(Buf::Protos, &p)?;
-        self.write_buffer(Buf::Weights, &w)?;
+        let chunks = self.chunks;
+        for (b, words) in [(Buf::Protos, &model.protos), (Buf::Weights, &weights)] {
+            for (j, dev) in layout::to_device(words, &chunks).iter().enumerate() {
+                let buffer = self.model_buffer(b, j);
+                let (handle, size) = (buffer.buffer, buffer.size);
+                self.write_raw(handle, size, &layout::bytes(dev))?;
+            }
+        }
         self.write_buffer(Buf::Slots, &layout::slots_in_use(model))?;
         // The model is replaced whole: the last frame's update is moot.
         self.deferred = None;

@@ -33,10 +33,17 @@ pub(super) struct FrameArgs {
 
 impl Stream {
     /// The push constants of a frame learning in `mode`, with this
-    /// stream's tile height.
+    /// stream's tile height and model split.
     pub(super) fn push(&self, mode: FrameLearning) -> Push {
         let mut push = Push::new(&self.params, self.width, self.height, mode);
         push.tile_rows = self.geometry.tile_rows;
+        let c = &self.chunks;
+        // Each below 2^31: at most 16 slots, 2^31 pixels (`Stream::new`).
+        push.model_per = c.per as u32;
+        push.model_mul = c.mul();
+        push.model_last = (c.groups - 1) as u32;
+        push.model_base = c.last_base() as u32;
+        push.model_buffers = c.buffers as u32;
         push
     }
 
@@ -135,7 +142,8 @@ impl Stream {
                         push,
                         groups: [x, y, z],
                     } => {
-                        let pipeline = ctx.pipelines.get(kernel, wide)?;
+                        let split = self.chunks.buffers > 1;
+                        let pipeline = ctx.pipelines.get(kernel, wide, split)?;
                         let push = self.push_of(push, a);
                         let compute = vk::PipelineBindPoint::COMPUTE;
                         d.cmd_bind_pipeline(cb, compute, pipeline);

@@ -9,10 +9,11 @@ use gpu_allocator::MemoryLocation;
 use super::{Stream, FRAMES_IN_FLIGHT};
 use crate::error::{Result, VkCall};
 use crate::kernels::{Buf, ALL_BUFS};
+use crate::layout::MODEL_CHUNKS;
 use crate::plan::{final_route, ROUTES, TIMESTAMPS};
 use crate::vk::command;
 use crate::vk::memory::Buffer;
-use crate::vk::pipeline::{BINDINGS, TEXEL_BINDINGS};
+use crate::vk::pipeline::{descriptor_count, descriptors, BINDINGS, TEXEL_BINDINGS};
 
 /// What one frame in flight needs of its own: the host's input and output
 /// buffers, the descriptor sets that name them, its command buffer, fence
@@ -139,9 +140,22 @@ impl Stream {
                 } else {
                     MemoryLocation::GpuOnly
                 };
-                let bytes = b.bytes(npix, k, u64::from(self.replace_lists()));
+                let bytes = match b {
+                    Buf::Protos | Buf::Weights => 4 * self.chunks.words(0) as u64,
+                    _ => b.bytes(npix, k, u64::from(self.replace_lists())),
+                };
                 let buf = Buffer::new(d, &mut alloc, name, bytes, storage, location)?;
                 self.bufs.push(buf);
+            }
+            // The model's other buffers, where it is split.
+            for j in 1..self.chunks.buffers {
+                let bytes = 4 * self.chunks.words(j) as u64;
+                let loc = MemoryLocation::GpuOnly;
+                self.chunk_bufs.push([Buffer::empty(), Buffer::empty()]);
+                for (m, b) in [Buf::Protos, Buf::Weights].into_iter().enumerate() {
+                    let buf = Buffer::new(d, &mut alloc, b.name(), bytes, storage, loc)?;
+                    self.chunk_bufs[j - 1][m] = buf;
+                }
             }
             for i in 0..FRAMES_IN_FLIGHT {
                 let slot = &mut self.slots[i];
@@ -185,6 +199,12 @@ impl Stream {
         for (i, (b, format)) in TEXEL_VIEWS.into_iter().enumerate() {
             self.views[i] = make_view(self.bufs[b as usize].buffer, format)?;
         }
+        for j in 0..self.chunk_bufs.len() {
+            self.chunk_views.push([vk::BufferView::null(); 2]);
+            for (m, format) in [U4, F4].into_iter().enumerate() {
+                self.chunk_views[j][m] = make_view(self.chunk_bufs[j][m].buffer, format)?;
+            }
+        }
         for slot in &mut self.slots {
             if slot.owns_frame() {
                 for (i, (b, format)) in SLOT_VIEWS.into_iter().enumerate() {
@@ -199,13 +219,14 @@ impl Stream {
         }
 
         let sets_n = (ROUTES * FRAMES_IN_FLIGHT) as u32;
+        let (storage_n, texel_n) = descriptors();
         let sizes = [
             vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_BUFFER)
-                .descriptor_count(sets_n * BINDINGS),
+                .descriptor_count(sets_n * storage_n),
             vk::DescriptorPoolSize::default()
                 .ty(vk::DescriptorType::STORAGE_TEXEL_BUFFER)
-                .descriptor_count(sets_n * TEXEL_BINDINGS),
+                .descriptor_count(sets_n * texel_n),
         ];
         let info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(sets_n)
@@ -270,23 +291,44 @@ impl Stream {
             (Buf::StateB, buffer(Buf::StateA)),
             (last, slot.readback.buffer),
         ];
+        // Element e of a model array: buffer e of the model, buffer 0 past
+        // the last (glsl/common.glsl `protos_c`).
+        let chunk = |e: usize| if e < self.chunks.buffers { e } else { 0 };
+        let model_view = |b: Buf, f: vk::Format, e: usize| match chunk(e).checked_sub(1) {
+            None => view(b, f),
+            Some(j) => self.chunk_views[j][usize::from(b == Buf::Weights)],
+        };
         for (set, (src, dst)) in slot.sets.iter().zip(routing) {
-            let infos: Vec<[vk::DescriptorBufferInfo; 1]> = ALL_BUFS
+            let infos: Vec<Vec<vk::DescriptorBufferInfo>> = ALL_BUFS
                 .iter()
                 .map(|&b| {
-                    let handle = match b {
+                    let handle = |e: usize| match b {
                         Buf::StateA => buffer(src),
                         Buf::StateB => dst,
+                        Buf::Protos | Buf::Weights => self.model_buffer(b, chunk(e)).buffer,
                         other => buffer(other),
                     };
-                    [vk::DescriptorBufferInfo::default()
-                        .buffer(handle)
-                        .range(vk::WHOLE_SIZE)]
+                    (0..descriptor_count(b as u32) as usize)
+                        .map(|e| {
+                            vk::DescriptorBufferInfo::default()
+                                .buffer(handle(e))
+                                .range(vk::WHOLE_SIZE)
+                        })
+                        .collect()
                 })
                 .collect();
-            let texel: Vec<[vk::BufferView; 1]> = TEXEL_BINDING_ORDER
+            let texel: Vec<Vec<vk::BufferView>> = TEXEL_BINDING_ORDER
                 .iter()
-                .map(|&(b, f)| [view(if b == Buf::StateA { src } else { b }, f)])
+                .enumerate()
+                .map(|(i, &(b, f))| {
+                    let b = if b == Buf::StateA { src } else { b };
+                    let n = descriptor_count(BINDINGS + i as u32) as usize;
+                    if n == MODEL_CHUNKS {
+                        (0..n).map(|e| model_view(b, f, e)).collect()
+                    } else {
+                        vec![view(b, f)]
+                    }
+                })
                 .collect();
             let mut writes: Vec<_> = infos
                 .iter()
@@ -337,12 +379,20 @@ impl Stream {
                 }
             }
             d.destroy_descriptor_pool(self.desc_pool, None);
-            for v in self.views {
+            for v in self
+                .views
+                .into_iter()
+                .chain(self.chunk_views.drain(..).flatten())
+            {
                 d.destroy_buffer_view(v, None);
             }
         }
         let mut alloc = ctx.allocator();
-        for b in &mut self.bufs {
+        for b in self
+            .bufs
+            .iter_mut()
+            .chain(self.chunk_bufs.iter_mut().flatten())
+        {
             b.destroy(d, &mut alloc);
         }
         for slot in &mut self.slots {
