@@ -205,16 +205,27 @@ uint pixel_index() {
 // buffer of its own from block 0, laid out as a half (src/layout.rs
 // `ModelChunks`); with one buffer the groups are the two halves and every
 // index is the one above. The group of a slot is found without division.
-uint model_group(uint i) { return (i * pc.model_mul) >> 8; }
+//
+// SPLIT_MODEL: the model is split over buffers, and the slot loops also
+// walk the buffers past the first. Only the pipelines of streams whose
+// model is split set it (src/kernels.rs `split_pipeline_specs`); a
+// stream whose model fits one buffer runs pipelines without that code (on
+// a CPU driver, code skipped at run time still costs its instructions).
+layout(constant_id = 8) const bool SPLIT_MODEL = false;
+// Without it the model is in one buffer: two groups, the halves.
+uint model_last() { return SPLIT_MODEL ? pc.model_last : 1u; }
+uint model_group(uint i) {
+    return SPLIT_MODEL ? (i * pc.model_mul) >> 8 : (i < pc.model_per ? 0u : 1u);
+}
 uint group_slots(uint g) {
-    return g < pc.model_last ? pc.model_per : pc.k - pc.model_last * pc.model_per;
+    return g < model_last() ? pc.model_per : pc.k - model_last() * pc.model_per;
 }
 // The buffer of group g.
-uint model_buffer(uint g) { return pc.model_buffers == 1u ? 0u : g; }
+uint model_buffer(uint g) { return !SPLIT_MODEL || pc.model_buffers == 1u ? 0u : g; }
 // Slot i's block b in its buffer, model_buffer(model_group(i)).
 uint model_block(uint i, uint b) {
     uint g = model_group(i);
-    uint base = g < pc.model_last ? 0u : pc.model_base;
+    uint base = g < model_last() ? 0u : pc.model_base;
     return base + b * group_slots(g) + (i - g * pc.model_per);
 }
 uint model_index(uint i, uint p) {
@@ -235,7 +246,7 @@ struct SlotTexels {
 };
 SlotTexels slot_texels(uint q) {
     uint b = q >> 3;
-    uint last = pc.model_last;
+    uint last = model_last();
     int lo = int(b * pc.model_per * 8u + (q & 7u));
     int hi = int((pc.model_base + b * group_slots(last)) * 8u + (q & 7u))
         - int(8u * last * pc.model_per);
@@ -243,9 +254,7 @@ SlotTexels slot_texels(uint q) {
 }
 // Group g's texel of slot i, less 8i.
 int group_base(SlotTexels t, uint g) { return g < t.last ? t.lo - t.step * int(g) : t.hi; }
-int slot_texel(SlotTexels t, uint i) {
-    return group_base(t, (i * pc.model_mul) >> 8) + 8 * int(i);
-}
+int slot_texel(SlotTexels t, uint i) { return group_base(t, model_group(i)) + 8 * int(i); }
 
 // The prototype loops run once per model buffer d (a constant: the
 // descriptor arrays are indexed by constants only, which needs no
@@ -261,19 +270,13 @@ struct ChunkSlots {
     int base1;
 };
 ChunkSlots chunk_slots(SlotTexels t, uint d, uint bound) {
-    bool one = t.buffers == 1u;
+    bool one = !SPLIT_MODEL || t.buffers == 1u;
     uint first = one ? 0u : d * t.per;
     uint split = first + t.per;
     uint end = one ? (d == 0u ? bound : 0u) : min(bound, split);
     return ChunkSlots(first, end, split, group_base(t, d), group_base(t, d + 1u));
 }
 int chunk_texel(ChunkSlots c, uint i) { return (i < c.split ? c.base0 : c.base1) + 8 * int(i); }
-// The model split over buffers (src/layout.rs `ModelChunks`): the slot
-// loops also walk the buffers past the first. Only the pipelines of streams
-// whose model is split set it (src/kernels.rs `split_pipeline_specs`); a
-// stream whose model fits one buffer runs pipelines without that code (on
-// a CPU driver, code skipped at run time still costs its instructions).
-layout(constant_id = 8) const bool SPLIT_MODEL = false;
 
 // Quads of the frame, the last one partial where the pixel count is not a
 // multiple of 4.
