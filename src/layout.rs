@@ -107,21 +107,24 @@ impl ModelChunks {
             return Ok(one);
         }
         let fit = (max_bytes / (4 * words)).min(max_texels / words) as usize;
+        // What the model needs and what the device's buffers hold, in MiB.
+        let need = format!(
+            "the model's prototypes take {} MiB (and its weights as much) in buffers of at \
+             most {} MiB (the device's maxStorageBufferRange and maxTexelBufferElements)",
+            mib(4 * k as u64 * words),
+            mib(max_bytes.min(4 * max_texels))
+        );
         if fit == 0 {
             return Err(format!(
-                "one prototype slot of every pixel takes {} MiB, over the device's \
-                 largest buffer ({} MiB)",
-                mib(4 * words),
-                mib(max_bytes.min(4 * max_texels))
+                "{need}, and one prototype of every pixel takes {} MiB",
+                mib(4 * words)
             ));
         }
         let groups = k.div_ceil(fit);
         if groups > MODEL_CHUNKS {
             return Err(format!(
-                "one buffer of the device ({} MiB) holds {fit} of the {k} prototype slots, \
-                 so the model needs {groups} buffers, more than the {MODEL_CHUNKS} a stream \
-                 binds",
-                mib(max_bytes.min(4 * max_texels))
+                "{need} that hold {fit} of the {k} slots each: {groups} buffers, more than \
+                 the {MODEL_CHUNKS} a stream binds"
             ));
         }
         let per = k.div_ceil(groups);
