@@ -186,6 +186,27 @@ impl ModelChunks {
     }
 }
 
+/// Why a stream of `need` device bytes (`width` x `height` at `k`) does
+/// not fit the device's memory `heaps` (size, device-local): over the
+/// largest device-local heap, or the largest heap if none is.
+pub(crate) fn memory_refusal(
+    width: u32,
+    height: u32,
+    k: u64,
+    need: u64,
+    heaps: &[(u64, bool)],
+) -> Option<String> {
+    let local = heaps.iter().filter(|h| h.1).map(|h| h.0).max();
+    let heap = local.unwrap_or_else(|| heaps.iter().map(|h| h.0).max().unwrap_or(0));
+    (need > heap).then(|| {
+        format!(
+            "{width}x{height} at k = {k} needs {} MiB of device memory; the device has {} MiB",
+            mib(need),
+            heap >> 20
+        )
+    })
+}
+
 fn mib(bytes: u64) -> u64 {
     bytes.div_ceil(1 << 20)
 }
@@ -322,5 +343,20 @@ mod tests {
         let id = crate::kernels::SPLIT_MODEL_ID;
         let split = format!("layout(constant_id = {id}) const bool SPLIT_MODEL");
         assert!(common.contains(&split), "{split}");
+    }
+
+    #[test]
+    fn a_stream_over_the_device_memory_is_refused_in_mib() {
+        let heaps = [(8 << 30, false), (4 << 30, true), (1 << 30, true)];
+        assert_eq!(memory_refusal(3840, 2160, 16, 4 << 30, &heaps), None);
+        assert_eq!(
+            memory_refusal(3840, 2160, 16, (4 << 30) + 1, &heaps).as_deref(),
+            Some("3840x2160 at k = 16 needs 4097 MiB of device memory; the device has 4096 MiB")
+        );
+        // No device-local heap (some CPU devices): the largest.
+        assert_eq!(
+            memory_refusal(64, 48, 10, 5 << 30, &[(8 << 30, false)]),
+            None
+        );
     }
 }

@@ -24,7 +24,7 @@ pub use pack::{pack_rgba_row, FrameInput, PixelFormat};
 use crate::context::Context;
 use crate::error::{Error, Result};
 use crate::kernels::{split_pipeline_specs, Buf, ALL_BUFS};
-use crate::layout::ModelChunks;
+use crate::layout::{self, ModelChunks};
 use std::sync::atomic::Ordering;
 
 use crate::params::{FrameLearning, Params};
@@ -181,17 +181,8 @@ impl Stream {
         let chunks = ModelChunks::new(params.k as usize, npix as usize, cap, texels)
             .map_err(|why| bad(format!("at k = {k}, {why}")))?;
         let need = device_bytes(npix, k);
-        // The largest device-local heap (the largest heap if none is).
-        let heaps = &ctx.info.heaps;
-        let local = heaps.iter().filter(|h| h.1).map(|h| h.0).max();
-        let heap = local.unwrap_or_else(|| heaps.iter().map(|h| h.0).max().unwrap_or(0));
-        if need > heap {
-            return Err(bad(format!(
-                "{width}x{height} at k = {k} needs {} MiB of device memory; the device has \
-                 {} MiB",
-                need.div_ceil(1 << 20),
-                heap >> 20
-            )));
+        if let Some(why) = layout::memory_refusal(width, height, k, need, &ctx.info.heaps) {
+            return Err(bad(why));
         }
         if chunks.buffers > 1 {
             let specs = split_pipeline_specs(&ctx.profile);
