@@ -9,9 +9,10 @@
  *   0. On failure riskseg_last_error() gives the detail (thread-local).
  * - No call aborts the process or unwinds into the caller on bad input;
  *   internal errors come back as RISKSEG_STATUS_PANIC.
- * - Handles are opaque. Destroy functions accept NULL. A destroyed handle
- *   passed again is refused with RISKSEG_STATUS_INVALID_HANDLE unless its
- *   address has been reused by a new handle.
+ * - Handles are opaque values, not addresses, and never reused while the
+ *   library is loaded. Destroy functions accept NULL. A destroyed handle
+ *   passed again is refused with RISKSEG_STATUS_INVALID_HANDLE, also after
+ *   new handles have been created.
  * - Versioned structs (riskseg_params, riskseg_engine_config,
  *   riskseg_external_device) begin with struct_size and version; fill them
  *   with their _default function (or set both from this header).
@@ -666,7 +667,7 @@ enum riskseg_status riskseg_engine_create_external(const struct riskseg_external
  *
  * # Safety
  * `engine` is NULL or a handle from `riskseg_engine_create*` (a destroyed
- * one is detected as long as its address was not reused).
+ * one, or any other value, is refused with `RISKSEG_STATUS_INVALID_HANDLE`).
  */
 enum riskseg_status riskseg_engine_destroy(struct riskseg_engine *engine);
 
@@ -722,7 +723,7 @@ enum riskseg_status riskseg_stream_create(const struct riskseg_engine *engine,
  *
  * # Safety
  * `stream` is NULL or a handle from `riskseg_stream_create` (a destroyed
- * one is detected as long as its address was not reused).
+ * one, or any other value, is refused with `RISKSEG_STATUS_INVALID_HANDLE`).
  */
 enum riskseg_status riskseg_stream_destroy(struct riskseg_stream *stream);
 

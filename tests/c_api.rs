@@ -281,7 +281,8 @@ fn detect_example_shared_and_static() {
     assert!(outside / n_out < 40, "background mean {}", outside / n_out);
 }
 
-/// Runs tests/c/status_test.c in its three modes and tests/c/model_test.c;
+/// Runs tests/c/status_test.c in its three modes, tests/c/model_test.c and
+/// tests/c/misuse_test.c;
 /// together with the panic check below (a panic cannot be provoked from C
 /// without a bug) every status code is produced.
 #[test]
@@ -340,6 +341,21 @@ fn every_status_code_from_c() {
     let out = run(features);
     assert!(
         String::from_utf8_lossy(&out.stdout).contains("model_test: ok"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    collect(out);
+
+    // Misuse (tests/c/misuse_test.c): stale handles whose memory a new
+    // handle reuses, short buffers, the header's types.
+    let misuse = compile(
+        &["tests/c/misuse_test.c"],
+        &dir.join("misuse_test"),
+        Link::Shared,
+    );
+    let out = run(command(&misuse));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("misuse_test: ok"),
         "{}",
         String::from_utf8_lossy(&out.stdout)
     );
@@ -556,6 +572,17 @@ fn valgrind_model_test() {
     std::fs::create_dir_all(&files).expect("model file directory");
     let files = files.to_string_lossy().into_owned();
     valgrind("model_test", &exe, &[&files]);
+}
+
+#[test]
+fn valgrind_misuse_test() {
+    let dir = scratch("valgrind-misuse");
+    let exe = compile(
+        &["tests/c/misuse_test.c"],
+        &dir.join("misuse_test"),
+        Link::Shared,
+    );
+    valgrind("misuse_test", &exe, &["--quick"]);
 }
 
 /// riskseg_params carries every field of Params both ways.

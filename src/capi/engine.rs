@@ -126,7 +126,7 @@ pub unsafe extern "C" fn riskseg_engine_create_external(
 ///
 /// # Safety
 /// `engine` is NULL or a handle from `riskseg_engine_create*` (a destroyed
-/// one is detected as long as its address was not reused).
+/// one, or any other value, is refused with `RISKSEG_STATUS_INVALID_HANDLE`).
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_engine_destroy(engine: *mut riskseg_engine) -> riskseg_status {
     guard(|| {

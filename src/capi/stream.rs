@@ -81,7 +81,7 @@ pub unsafe extern "C" fn riskseg_stream_create(
 ///
 /// # Safety
 /// `stream` is NULL or a handle from `riskseg_stream_create` (a destroyed
-/// one is detected as long as its address was not reused).
+/// one, or any other value, is refused with `RISKSEG_STATUS_INVALID_HANDLE`).
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_destroy(stream: *mut riskseg_stream) -> riskseg_status {
     guard(|| {
