@@ -14,8 +14,11 @@
  *   passed again is refused with RISKSEG_STATUS_INVALID_HANDLE, also after
  *   new handles have been created.
  * - Versioned structs (riskseg_params, riskseg_engine_config,
- *   riskseg_external_device) begin with struct_size and version; fill them
- *   with their _default function (or set both from this header).
+ *   riskseg_external_device, riskseg_frame, riskseg_frame_info) begin with
+ *   struct_size and version; fill them with their _default function (or
+ *   set both from this header). They grow only at their end: the library
+ *   accepts every struct_size a struct has been published with, and fills
+ *   the fields an older struct lacks with their defaults.
  * - Thread-safety is stated per function. In short: an engine may be used
  *   from several threads at once; a stream from one thread at a time
  *   (concurrent calls on one stream are serialized, not refused).
@@ -126,9 +129,10 @@ typedef enum riskseg_status {
     RISKSEG_STATUS_INVALID_PARAM = 3,
     /**
      * A versioned struct (`riskseg_params`, `riskseg_engine_config`,
-     * `riskseg_external_device`, `riskseg_frame`, `riskseg_frame_info`) has a `struct_size` or `version` this
-     * library does not know: fill it with its `_default` function, or set
-     * both from this header.
+     * `riskseg_external_device`, `riskseg_frame`, `riskseg_frame_info`)
+     * has a `struct_size` it was never published with, or a `version`
+     * this library does not know: fill it with its `_default` function,
+     * or set both from this header. (Every published size is accepted.)
      */
     RISKSEG_STATUS_STRUCT_VERSION = 4,
     /**
@@ -598,25 +602,33 @@ const char *riskseg_status_str(riskseg_status status);
 const char *riskseg_last_error(void);
 
 /**
- * Fills `params` with the defaults, `struct_size` and `version`.
+ * Fills the `struct_size` bytes at `params` with the defaults, that
+ * `struct_size` and `version`. `struct_size` must be a size
+ * `riskseg_params` has been published with (`RISKSEG_STATUS_STRUCT_VERSION`
+ * otherwise): pass `sizeof *params`, as `riskseg_params_default` does.
  *
  * Thread-safe.
  *
  * # Safety
- * `params` is NULL or points to a writable `riskseg_params`.
+ * `params` is NULL or writable for `struct_size` bytes.
  */
-enum riskseg_status riskseg_params_default(struct riskseg_params *params);
+enum riskseg_status riskseg_params_init(struct riskseg_params *params,
+                                        size_t struct_size);
 
 /**
- * Fills `config` with the defaults (automatic device choice, no
- * validation), `struct_size` and `version`.
+ * Fills the `struct_size` bytes at `config` with the defaults (automatic
+ * device choice, no validation), that `struct_size` and `version`.
+ * `struct_size` must be a size `riskseg_engine_config` has been published
+ * with (`RISKSEG_STATUS_STRUCT_VERSION` otherwise): pass `sizeof *config`,
+ * as `riskseg_engine_config_default` does.
  *
  * Thread-safe.
  *
  * # Safety
- * `config` is NULL or points to a writable `riskseg_engine_config`.
+ * `config` is NULL or writable for `struct_size` bytes.
  */
-enum riskseg_status riskseg_engine_config_default(struct riskseg_engine_config *config);
+enum riskseg_status riskseg_engine_config_init(struct riskseg_engine_config *config,
+                                               size_t struct_size);
 
 /**
  * Creates an engine on a device riskseg creates and owns. `config` may be
@@ -887,15 +899,19 @@ enum riskseg_status riskseg_stream_set_timings(struct riskseg_stream *stream,
                                                bool enabled);
 
 /**
- * Fills `frame` with the defaults (no data, RGB8, no mask, timestamp 0),
- * `struct_size` and `version`.
+ * Fills the `struct_size` bytes at `frame` with the defaults (no data,
+ * RGB8, no mask, timestamp 0), that `struct_size` and `version`.
+ * `struct_size` must be a size `riskseg_frame` has been published with
+ * (`RISKSEG_STATUS_STRUCT_VERSION` otherwise): pass `sizeof *frame`, as
+ * `riskseg_frame_default` does.
  *
  * Thread-safe.
  *
  * # Safety
- * `frame` is NULL or points to a writable `riskseg_frame`.
+ * `frame` is NULL or writable for `struct_size` bytes.
  */
-enum riskseg_status riskseg_frame_default(struct riskseg_frame *frame);
+enum riskseg_status riskseg_frame_init(struct riskseg_frame *frame,
+                                       size_t struct_size);
 
 /**
  * `riskseg_stream_submit` with every option of `riskseg_frame`: a
@@ -1000,3 +1016,38 @@ enum riskseg_status riskseg_stream_load_model(const struct riskseg_stream *strea
 #endif  // __cplusplus
 
 #endif  /* RISKSEG_H */
+
+#ifndef RISKSEG_H_INLINE
+#define RISKSEG_H_INLINE
+
+/**
+ * Fills `*params` with the defaults, `struct_size` (`sizeof *params`) and
+ * `version`.
+ *
+ * Thread-safe.
+ */
+static inline riskseg_status riskseg_params_default(riskseg_params *params) {
+    return riskseg_params_init(params, sizeof *params);
+}
+
+/**
+ * Fills `*config` with the defaults (automatic device choice, no
+ * validation), `struct_size` (`sizeof *config`) and `version`.
+ *
+ * Thread-safe.
+ */
+static inline riskseg_status riskseg_engine_config_default(riskseg_engine_config *config) {
+    return riskseg_engine_config_init(config, sizeof *config);
+}
+
+/**
+ * Fills `*frame` with the defaults (no data, RGB8, no mask, timestamp 0),
+ * `struct_size` (`sizeof *frame`) and `version`.
+ *
+ * Thread-safe.
+ */
+static inline riskseg_status riskseg_frame_default(riskseg_frame *frame) {
+    return riskseg_frame_init(frame, sizeof *frame);
+}
+
+#endif /* RISKSEG_H_INLINE */

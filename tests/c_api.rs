@@ -72,15 +72,22 @@ enum Link {
     Static,
 }
 
-/// Compiles C sources with the system compiler, strictly.
+/// Compiles C sources with the system compiler, strictly, against
+/// include/riskseg.h.
 fn compile(sources: &[&str], out: &Path, link: Link) -> PathBuf {
+    compile_with(sources, out, link, "include")
+}
+
+/// Compiles C sources against the riskseg.h in `include` (relative to the
+/// repository root).
+fn compile_with(sources: &[&str], out: &Path, link: Link, include: &str) -> PathBuf {
     let libs = libs();
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     let mut cmd = Command::new(&cc);
     cmd.args(["-std=c11", "-D_DEFAULT_SOURCE", "-g", "-O1"])
         .args(["-Wall", "-Wextra", "-Werror"])
         .arg("-I")
-        .arg(root().join("include"));
+        .arg(root().join(include));
     for s in sources {
         cmd.arg(root().join(s));
     }
@@ -281,8 +288,8 @@ fn detect_example_shared_and_static() {
     assert!(outside / n_out < 40, "background mean {}", outside / n_out);
 }
 
-/// Runs tests/c/status_test.c in its three modes, tests/c/model_test.c and
-/// tests/c/misuse_test.c;
+/// Runs tests/c/status_test.c in its three modes, tests/c/model_test.c,
+/// tests/c/misuse_test.c and tests/c/v1_test.c;
 /// together with the panic check below (a panic cannot be provoked from C
 /// without a bug) every status code is produced.
 #[test]
@@ -356,6 +363,22 @@ fn every_status_code_from_c() {
     let out = run(command(&misuse));
     assert!(
         String::from_utf8_lossy(&out.stdout).contains("misuse_test: ok"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    collect(out);
+
+    // A program built against the first published header
+    // (tests/c/v1/riskseg.h) with its struct layouts.
+    let v1 = compile_with(
+        &["tests/c/v1_test.c"],
+        &dir.join("v1_test"),
+        Link::Shared,
+        "tests/c/v1",
+    );
+    let out = run(command(&v1));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("v1_test: ok"),
         "{}",
         String::from_utf8_lossy(&out.stdout)
     );
@@ -583,6 +606,18 @@ fn valgrind_misuse_test() {
         Link::Shared,
     );
     valgrind("misuse_test", &exe, &["--quick"]);
+}
+
+#[test]
+fn valgrind_v1_test() {
+    let dir = scratch("valgrind-v1");
+    let exe = compile_with(
+        &["tests/c/v1_test.c"],
+        &dir.join("v1_test"),
+        Link::Shared,
+        "tests/c/v1",
+    );
+    valgrind("v1_test", &exe, &[]);
 }
 
 /// riskseg_params carries every field of Params both ways.

@@ -3,7 +3,7 @@
 use std::ffi::c_void;
 use std::sync::MutexGuard;
 
-use super::buffers::{check_info, frame_input};
+use super::buffers::{frame_input, InfoOut};
 use super::handles::{self, Kind};
 use super::status::{guard, riskseg_status, Fail};
 use super::types::*;
@@ -81,10 +81,30 @@ pub unsafe extern "C" fn riskseg_engine_process_batch(
                 ),
             ));
         }
+        // The entries are `struct_size` of the first apart: a program built
+        // against an older header has an array of the older, smaller struct.
+        let mut info_outs = Vec::with_capacity(if infos.is_null() { 0 } else { count });
         if !infos.is_null() {
+            // SAFETY: the caller's contract: `count` entries, the first
+            // with its first two fields set.
+            let first = unsafe { InfoOut::check(infos, "infos[0]") }?;
             for i in 0..count {
-                // SAFETY: the caller's contract: `count` entries.
-                unsafe { check_info(infos.add(i), &format!("infos[{i}]")) }?;
+                let at =
+                    (infos as *mut u8).wrapping_add(i * first.size()) as *mut riskseg_frame_info;
+                // SAFETY: the caller's contract: `count` entries of that size.
+                let info = unsafe { InfoOut::check(at, &format!("infos[{i}]")) }?;
+                if info.size() != first.size() {
+                    return Err(Fail::new(
+                        riskseg_status::StructVersion,
+                        format!(
+                            "infos[{i}] has struct_size {}, infos[0] {}: an array's entries \
+                             are of one type",
+                            info.size(),
+                            first.size()
+                        ),
+                    ));
+                }
+                info_outs.push(info);
             }
         }
         // Lock in address order; then put the guards back in call order.
@@ -119,15 +139,9 @@ pub unsafe extern "C" fn riskseg_engine_process_batch(
             });
         }
         let results = e.engine.process_batch(&mut items)?;
-        if !infos.is_null() {
-            for (i, o) in results.iter().enumerate().take(count) {
-                // SAFETY: checked above; `count` entries.
-                unsafe {
-                    infos
-                        .add(i)
-                        .write_unaligned(riskseg_frame_info::from_output(o))
-                };
-            }
+        for (info, o) in info_outs.iter().zip(&results) {
+            // SAFETY: checked above.
+            unsafe { info.put(o) };
         }
         Ok(())
     })

@@ -5,6 +5,7 @@ use std::ffi::c_void;
 
 use super::status::{riskseg_status, Fail};
 use super::types::*;
+use super::versioned;
 use super::StreamState;
 use crate::{FrameInput, FrameOutput, PixelFormat, Stream};
 
@@ -152,27 +153,48 @@ pub(super) unsafe fn put_timings(timings: *mut riskseg_timings, t: Option<crate:
     }
 }
 
-/// Checks a caller's `riskseg_frame_info` (NULL allowed) before anything
-/// is waited for.
-///
-/// # Safety
-/// `info` is NULL or points to a `riskseg_frame_info` whose first two
-/// fields are set.
-pub(super) unsafe fn check_info(info: *mut riskseg_frame_info, what: &str) -> Result<(), Fail> {
-    if info.is_null() {
-        return Ok(());
+/// A caller's `riskseg_frame_info`, checked before anything is waited for.
+pub(super) struct InfoOut {
+    ptr: *mut riskseg_frame_info,
+    /// Its `struct_size`: how much of it to write.
+    size: usize,
+}
+
+impl InfoOut {
+    /// Checks `info` (NULL allowed: nothing is written).
+    ///
+    /// # Safety
+    /// `info` is NULL or points to a `riskseg_frame_info` whose first two
+    /// fields are set.
+    pub(super) unsafe fn check(info: *mut riskseg_frame_info, what: &str) -> Result<InfoOut, Fail> {
+        if info.is_null() {
+            return Ok(InfoOut { ptr: info, size: 0 });
+        }
+        // SAFETY: the caller's contract.
+        let size = unsafe { versioned::check_header(info as *const riskseg_frame_info, what) }?;
+        Ok(InfoOut { ptr: info, size })
     }
-    // SAFETY: the caller's contract.
-    unsafe {
-        check_version(
-            info as *const riskseg_frame_info,
-            what,
-            RISKSEG_FRAME_INFO_VERSION,
-            "set struct_size to sizeof(riskseg_frame_info) and version to \
-             RISKSEG_FRAME_INFO_VERSION",
-        )
-    }?;
-    Ok(())
+
+    /// The caller's `struct_size` (0 for NULL).
+    pub(super) fn size(&self) -> usize {
+        self.size
+    }
+
+    /// Writes what `o` reports, as far as the caller's struct goes; its
+    /// `struct_size` and `version` stay as the caller set them.
+    ///
+    /// # Safety
+    /// The struct checked in `check` is writable for its `struct_size`.
+    pub(super) unsafe fn put(&self, o: &FrameOutput) {
+        if self.ptr.is_null() {
+            return;
+        }
+        let mut info = riskseg_frame_info::from_output(o);
+        // A published size, far below 4 GiB.
+        info.struct_size = self.size as u32;
+        // SAFETY: the caller's contract; `size` is a published size.
+        unsafe { versioned::write_prefix(self.ptr, &info, self.size) };
+    }
 }
 
 /// Borrows a caller's `riskseg_frame` as a [`FrameInput`] for stream `s`.
@@ -186,14 +208,7 @@ pub(super) unsafe fn frame_input<'a>(
     what: &str,
 ) -> Result<FrameInput<'a>, Fail> {
     // SAFETY: the caller's contract.
-    let f = unsafe {
-        check_version(
-            frame,
-            what,
-            RISKSEG_FRAME_VERSION,
-            "fill it with riskseg_frame_default",
-        )
-    }?;
+    let f = unsafe { versioned::read(frame, what) }?;
     // SAFETY: the caller's contract.
     let (data, format) = unsafe { input(s, f.data, f.stride_bytes, f.format) }?;
     let known = if f.known_mask.is_null() {

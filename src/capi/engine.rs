@@ -6,24 +6,46 @@ use std::ffi::{c_char, CString};
 use super::handles::{self, Kind};
 use super::status::{self, guard, riskseg_status, Fail};
 use super::types::*;
+use super::versioned;
 use super::{put, riskseg_engine};
 use crate::Engine;
 
-/// Fills `config` with the defaults (automatic device choice, no
-/// validation), `struct_size` and `version`.
+/// Fills the `struct_size` bytes at `config` with the defaults (automatic
+/// device choice, no validation), that `struct_size` and `version`.
+/// `struct_size` must be a size `riskseg_engine_config` has been published
+/// with (`RISKSEG_STATUS_STRUCT_VERSION` otherwise): pass `sizeof *config`,
+/// as `riskseg_engine_config_default` does.
 ///
 /// Thread-safe.
 ///
 /// # Safety
-/// `config` is NULL or points to a writable `riskseg_engine_config`.
+/// `config` is NULL or writable for `struct_size` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_engine_config_init(
+    config: *mut riskseg_engine_config,
+    struct_size: usize,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe { versioned::init(config, struct_size, "config") }
+    })
+}
+
+/// The library's `riskseg_engine_config_default` symbol, for programs
+/// built against the first published header: fills the struct as first
+/// published. The header declares `riskseg_engine_config_default` as an
+/// inline function that calls `riskseg_engine_config_init` with the
+/// header's own size instead.
+///
+/// # Safety
+/// `config` is NULL or writable for the struct as first published.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_engine_config_default(
     config: *mut riskseg_engine_config,
 ) -> riskseg_status {
-    guard(|| {
-        // SAFETY: the caller's contract.
-        unsafe { put(config, riskseg_engine_config::default_config(), "config") }
-    })
+    use versioned::Versioned;
+    // SAFETY: forwarded.
+    unsafe { riskseg_engine_config_init(config, riskseg_engine_config::SIZES[0]) }
 }
 
 fn new_engine(engine: Engine) -> *mut riskseg_engine {
@@ -52,14 +74,7 @@ pub unsafe extern "C" fn riskseg_engine_create(
             riskseg_engine_config::default_config()
         } else {
             // SAFETY: the caller's contract.
-            *unsafe {
-                check_version(
-                    config,
-                    "config",
-                    RISKSEG_ENGINE_CONFIG_VERSION,
-                    "fill it with riskseg_engine_config_default",
-                )
-            }?
+            unsafe { versioned::read(config, "config") }?
         };
         // SAFETY: the caller's contract on device_name.
         let config = unsafe { config.to_config() }?;
@@ -100,16 +115,7 @@ pub unsafe extern "C" fn riskseg_engine_create_external(
         // SAFETY: the caller's contract.
         unsafe { put(engine, std::ptr::null_mut(), "engine")? };
         // SAFETY: the caller's contract.
-        let ext = unsafe {
-            check_version(
-                device,
-                "device",
-                RISKSEG_EXTERNAL_DEVICE_VERSION,
-                "set struct_size to sizeof(riskseg_external_device) and version to \
-                 RISKSEG_EXTERNAL_DEVICE_VERSION",
-            )
-        }?
-        .to_external()?;
+        let ext = unsafe { versioned::read(device, "device") }?.to_external()?;
         // SAFETY: the caller's contract on the handles.
         let handle = new_engine(unsafe { Engine::from_external(&ext) }?);
         // SAFETY: checked writable above.

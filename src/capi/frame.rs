@@ -3,25 +3,47 @@
 
 use std::ffi::c_void;
 
-use super::buffers::{check_info, finish, frame_input, Output};
+use super::buffers::{finish, frame_input, InfoOut, Output};
 use super::handles::{self, Kind};
+use super::riskseg_stream;
 use super::status::{guard, riskseg_status};
 use super::types::*;
-use super::{put, riskseg_stream};
+use super::versioned;
 
-/// Fills `frame` with the defaults (no data, RGB8, no mask, timestamp 0),
-/// `struct_size` and `version`.
+/// Fills the `struct_size` bytes at `frame` with the defaults (no data,
+/// RGB8, no mask, timestamp 0), that `struct_size` and `version`.
+/// `struct_size` must be a size `riskseg_frame` has been published with
+/// (`RISKSEG_STATUS_STRUCT_VERSION` otherwise): pass `sizeof *frame`, as
+/// `riskseg_frame_default` does.
 ///
 /// Thread-safe.
 ///
 /// # Safety
-/// `frame` is NULL or points to a writable `riskseg_frame`.
+/// `frame` is NULL or writable for `struct_size` bytes.
 #[no_mangle]
-pub unsafe extern "C" fn riskseg_frame_default(frame: *mut riskseg_frame) -> riskseg_status {
+pub unsafe extern "C" fn riskseg_frame_init(
+    frame: *mut riskseg_frame,
+    struct_size: usize,
+) -> riskseg_status {
     guard(|| {
         // SAFETY: the caller's contract.
-        unsafe { put(frame, riskseg_frame::default_frame(), "frame") }
+        unsafe { versioned::init(frame, struct_size, "frame") }
     })
+}
+
+/// The library's `riskseg_frame_default` symbol, for programs built
+/// against the first published header: fills the struct as first
+/// published. The header declares `riskseg_frame_default` as an inline
+/// function that calls `riskseg_frame_init` with the header's own size
+/// instead.
+///
+/// # Safety
+/// `frame` is NULL or writable for the struct as first published.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_frame_default(frame: *mut riskseg_frame) -> riskseg_status {
+    use versioned::Versioned;
+    // SAFETY: forwarded.
+    unsafe { riskseg_frame_init(frame, riskseg_frame::SIZES[0]) }
 }
 
 /// `riskseg_stream_submit` with every option of `riskseg_frame`: a
@@ -75,15 +97,13 @@ pub unsafe extern "C" fn riskseg_stream_wait2(
         // SAFETY: the caller's contract.
         let h = unsafe { handles::get(stream, Kind::Stream, "stream") }?;
         // SAFETY: the caller's contract.
-        unsafe { check_info(info, "info") }?;
+        let info = unsafe { InfoOut::check(info, "info") }?;
         let mut st = h.lock();
         let output = Output::new(&st.stream, out, out_stride, out_type)?;
         // SAFETY: the caller's contract.
         let o = unsafe { finish(&mut st, &output) }?;
-        if !info.is_null() {
-            // SAFETY: checked above.
-            unsafe { info.write_unaligned(riskseg_frame_info::from_output(&o)) };
-        }
+        // SAFETY: checked above.
+        unsafe { info.put(&o) };
         Ok(())
     })
 }

@@ -20,6 +20,7 @@
 pub mod handles;
 pub mod status;
 pub mod types;
+mod versioned;
 
 // The header lists the functions in this order; blank lines keep rustfmt
 // from sorting these.
@@ -56,7 +57,7 @@ pub use stream::{
 
 use status::{guard, Fail};
 
-use crate::{Engine, Params, Stream};
+use crate::{Engine, Stream};
 
 /// An engine: one Vulkan device (riskseg's own, or the caller's) with its
 /// pipelines, shared by the streams created from it. Opaque.
@@ -134,17 +135,37 @@ pub extern "C" fn riskseg_last_error() -> *const c_char {
     status::last_error_ptr()
 }
 
-/// Fills `params` with the defaults, `struct_size` and `version`.
+/// Fills the `struct_size` bytes at `params` with the defaults, that
+/// `struct_size` and `version`. `struct_size` must be a size
+/// `riskseg_params` has been published with (`RISKSEG_STATUS_STRUCT_VERSION`
+/// otherwise): pass `sizeof *params`, as `riskseg_params_default` does.
 ///
 /// Thread-safe.
 ///
 /// # Safety
-/// `params` is NULL or points to a writable `riskseg_params`.
+/// `params` is NULL or writable for `struct_size` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_params_init(
+    params: *mut riskseg_params,
+    struct_size: usize,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe { versioned::init(params, struct_size, "params") }
+    })
+}
+
+/// The library's `riskseg_params_default` symbol, for programs built
+/// against the first published header, which declared it as a function:
+/// fills the struct as first published. The header declares
+/// `riskseg_params_default` as an inline function that calls
+/// `riskseg_params_init` with the header's own size instead.
+///
+/// # Safety
+/// `params` is NULL or writable for the struct as first published.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_params_default(params: *mut riskseg_params) -> riskseg_status {
-    guard(|| {
-        let p = riskseg_params::from_params(&Params::default());
-        // SAFETY: the caller's contract.
-        unsafe { put(params, p, "params") }
-    })
+    use versioned::Versioned;
+    // SAFETY: forwarded.
+    unsafe { riskseg_params_init(params, riskseg_params::SIZES[0]) }
 }

@@ -26,9 +26,10 @@ pub enum riskseg_status {
     /// message names the field.
     InvalidParam = 3,
     /// A versioned struct (`riskseg_params`, `riskseg_engine_config`,
-    /// `riskseg_external_device`, `riskseg_frame`, `riskseg_frame_info`) has a `struct_size` or `version` this
-    /// library does not know: fill it with its `_default` function, or set
-    /// both from this header.
+    /// `riskseg_external_device`, `riskseg_frame`, `riskseg_frame_info`)
+    /// has a `struct_size` it was never published with, or a `version`
+    /// this library does not know: fill it with its `_default` function,
+    /// or set both from this header. (Every published size is accepted.)
     StructVersion = 4,
     /// A frame width or height is zero, or the frame is too large for the
     /// device.

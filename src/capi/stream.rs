@@ -11,6 +11,7 @@ use super::buffers::{finish, input, put_timings, Output};
 use super::handles::{self, Kind};
 use super::status::{guard, riskseg_status, Fail};
 use super::types::*;
+use super::versioned;
 use super::{put, riskseg_engine, riskseg_stream, StreamState};
 use crate::Params;
 
@@ -41,15 +42,7 @@ pub unsafe extern "C" fn riskseg_stream_create(
             Params::default()
         } else {
             // SAFETY: the caller's contract.
-            unsafe {
-                check_version(
-                    params,
-                    "params",
-                    RISKSEG_PARAMS_VERSION,
-                    "fill it with riskseg_params_default",
-                )
-            }?
-            .to_params()?
+            unsafe { versioned::read(params, "params") }?.to_params()?
         };
         let s = e.engine.create_stream(width, height, &params)?;
         // A failed host allocation must come back as a status, not abort.

@@ -5,6 +5,7 @@ use std::ffi::{c_char, c_int, c_void, CStr};
 use ash::vk;
 
 use super::status::{riskseg_status, Fail};
+use super::versioned::Versioned;
 use crate::{
     Criterion, DeviceSelector, EngineConfig, FrameOutput, Learning, NewWeight, Params, PixelFormat,
     Timings,
@@ -538,42 +539,86 @@ impl riskseg_output_type {
     }
 }
 
-/// Reads the `struct_size` and `version` that begin every versioned
-/// struct and checks them against the current ones before anything else
-/// of the struct is read.
-///
-/// # Safety
-/// `ptr` is NULL or points to at least two readable `u32`, and to a whole
-/// `T` when they match.
-pub unsafe fn check_version<'a, T>(
-    ptr: *const T,
-    what: &str,
-    version: u32,
-    how: &str,
-) -> Result<&'a T, Fail> {
-    if ptr.is_null() {
-        return Err(Fail::null(what));
-    }
-    let head = ptr as *const u32;
-    // SAFETY: the caller's contract; unaligned reads tolerate any pointer.
-    let (size, ver) = unsafe { (head.read_unaligned(), head.add(1).read_unaligned()) };
-    let want = size_of::<T>();
-    if size as usize != want || ver != version {
-        return Err(Fail::new(
-            riskseg_status::StructVersion,
-            format!(
-                "{what} has struct_size {size} and version {ver}; this library expects \
-                 {want} and {version} ({how})"
-            ),
-        ));
-    }
-    if (ptr as usize) % align_of::<T>() != 0 {
-        return Err(Fail::new(
-            riskseg_status::InvalidArgument,
-            format!("{what} is not aligned to {} bytes", align_of::<T>()),
-        ));
-    }
-    // SAFETY: the caller says it points to a `T` of the size it declares,
-    // which is ours; aligned as checked.
-    Ok(unsafe { &*ptr })
+/// The last published size of a versioned struct is its size now.
+const fn last_is_current<T: Versioned>() -> bool {
+    !T::SIZES.is_empty() && T::SIZES[T::SIZES.len() - 1] == size_of::<T>()
 }
+
+// The published sizes of each versioned struct, oldest first: a struct
+// that grows appends its new size (and keeps accepting the old ones).
+impl Versioned for riskseg_params {
+    const NAME: &'static str = "riskseg_params";
+    const VERSION: u32 = RISKSEG_PARAMS_VERSION;
+    /// riskseg 0.1.0.
+    const SIZES: &'static [usize] = &[size_of::<riskseg_params>()];
+    const HOW: &'static str = "fill it with riskseg_params_default";
+    fn defaults() -> Self {
+        riskseg_params::from_params(&Params::default())
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_params>());
+
+impl Versioned for riskseg_engine_config {
+    const NAME: &'static str = "riskseg_engine_config";
+    const VERSION: u32 = RISKSEG_ENGINE_CONFIG_VERSION;
+    /// riskseg 0.1.0.
+    const SIZES: &'static [usize] = &[size_of::<riskseg_engine_config>()];
+    const HOW: &'static str = "fill it with riskseg_engine_config_default";
+    fn defaults() -> Self {
+        riskseg_engine_config::default_config()
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_engine_config>());
+
+impl Versioned for riskseg_external_device {
+    const NAME: &'static str = "riskseg_external_device";
+    const VERSION: u32 = RISKSEG_EXTERNAL_DEVICE_VERSION;
+    /// riskseg 0.1.0.
+    const SIZES: &'static [usize] = &[size_of::<riskseg_external_device>()];
+    const HOW: &'static str = "set struct_size to sizeof(riskseg_external_device) and version to \
+                               RISKSEG_EXTERNAL_DEVICE_VERSION";
+    fn defaults() -> Self {
+        riskseg_external_device {
+            struct_size: size_of::<riskseg_external_device>() as u32,
+            version: RISKSEG_EXTERNAL_DEVICE_VERSION,
+            get_instance_proc_addr: None,
+            instance: std::ptr::null_mut(),
+            physical_device: std::ptr::null_mut(),
+            device: std::ptr::null_mut(),
+            queue_family: 0,
+            queue: std::ptr::null_mut(),
+        }
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_external_device>());
+
+impl Versioned for riskseg_frame {
+    const NAME: &'static str = "riskseg_frame";
+    const VERSION: u32 = RISKSEG_FRAME_VERSION;
+    /// riskseg 0.1.0.
+    const SIZES: &'static [usize] = &[size_of::<riskseg_frame>()];
+    const HOW: &'static str = "fill it with riskseg_frame_default";
+    fn defaults() -> Self {
+        riskseg_frame::default_frame()
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_frame>());
+
+impl Versioned for riskseg_frame_info {
+    const NAME: &'static str = "riskseg_frame_info";
+    const VERSION: u32 = RISKSEG_FRAME_INFO_VERSION;
+    /// riskseg 0.1.0.
+    const SIZES: &'static [usize] = &[size_of::<riskseg_frame_info>()];
+    const HOW: &'static str = "set struct_size to sizeof(riskseg_frame_info) and version to \
+                               RISKSEG_FRAME_INFO_VERSION";
+    fn defaults() -> Self {
+        riskseg_frame_info {
+            struct_size: size_of::<riskseg_frame_info>() as u32,
+            version: RISKSEG_FRAME_INFO_VERSION,
+            sequence: 0,
+            timestamp_ns: 0,
+            timings: riskseg_timings::default(),
+        }
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_frame_info>());

@@ -127,6 +127,13 @@ static void check_static(void) {
     EXPECT(riskseg_engine_destroy(NULL), RISKSEG_STATUS_OK);
     EXPECT(riskseg_stream_destroy(NULL), RISKSEG_STATUS_OK);
 
+    /* _init takes only sizes the struct has been published with */
+    EXPECT(riskseg_params_init(&params, sizeof params - 4), RISKSEG_STATUS_STRUCT_VERSION);
+    MESSAGE_HAS("struct_size");
+    EXPECT(riskseg_engine_config_init(NULL, sizeof(riskseg_engine_config)),
+           RISKSEG_STATUS_NULL_POINTER);
+    EXPECT(riskseg_frame_init(NULL, sizeof(riskseg_frame)), RISKSEG_STATUS_NULL_POINTER);
+    OK(riskseg_params_init(&params, sizeof params));
     OK(riskseg_params_default(&params));
     CHECK(params.struct_size == sizeof params && params.version == RISKSEG_PARAMS_VERSION);
     CHECK(params.k >= 1 && params.k <= 16 && params.beta >= 0.0f && params.beta <= 1.0f);
