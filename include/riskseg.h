@@ -505,7 +505,8 @@ typedef struct riskseg_timings {
 /**
  * One input frame with every option, for `riskseg_stream_submit2` and
  * `riskseg_engine_process_batch`. Fill with `riskseg_frame_default`, then
- * set the fields.
+ * set the fields: `data`, `stride_bytes`, `format` and `data_bytes` at
+ * least.
  */
 typedef struct riskseg_frame {
     /**
@@ -541,6 +542,21 @@ typedef struct riskseg_frame {
      * `riskseg_frame_info.timestamp_ns`.
      */
     uint64_t timestamp_ns;
+    /**
+     * The size in bytes of the buffer at `data`: at least the frame's
+     * extent, `(height - 1) * stride_bytes + width * bytes_per_pixel`,
+     * else the frame is refused with `RISKSEG_STATUS_INVALID_ARGUMENT`
+     * (0, the default, is always refused). Added after riskseg 0.1.0: a
+     * `riskseg_frame` of the 0.1.0 layout has neither byte count, and its
+     * buffers are not checked.
+     */
+    size_t data_bytes;
+    /**
+     * The size in bytes of the buffer at `known_mask` when it is not
+     * NULL: at least `width * height`, else the frame is refused with
+     * `RISKSEG_STATUS_INVALID_ARGUMENT`. Ignored when `known_mask` is NULL.
+     */
+    size_t known_mask_bytes;
 } riskseg_frame;
 
 /**
@@ -767,6 +783,33 @@ enum riskseg_status riskseg_stream_process(const struct riskseg_stream *stream,
                                            struct riskseg_timings *timings);
 
 /**
+ * `riskseg_stream_process` with the size of each buffer: `pixels_bytes`
+ * bytes at `pixels`, `out_bytes` at `out`. A buffer shorter than the
+ * frame's extent (`(height - 1) * stride + width * bytes per pixel`, for
+ * each) is refused with `RISKSEG_STATUS_INVALID_ARGUMENT` (the message
+ * names the argument) before anything is read or written. A new function
+ * rather than new arguments, so that programs built against
+ * `riskseg_stream_process` keep working.
+ *
+ * Thread-safety as `riskseg_stream_process`.
+ *
+ * # Safety
+ * `stream` is a live stream; `pixels` is NULL or readable for
+ * `pixels_bytes` bytes; `out` is NULL or writable for `out_bytes` bytes;
+ * `timings` is NULL or writable.
+ */
+enum riskseg_status riskseg_stream_process_n(struct riskseg_stream *stream,
+                                             const void *pixels,
+                                             size_t pixels_bytes,
+                                             size_t stride_bytes,
+                                             riskseg_pixel_format format,
+                                             void *out,
+                                             size_t out_bytes,
+                                             size_t out_stride,
+                                             riskseg_output_type out_type,
+                                             struct riskseg_timings *timings);
+
+/**
  * Starts one frame without waiting for it (the layout is as in
  * `riskseg_stream_process`). The frame is copied before this returns, so
  * `pixels` may be reused at once. Two frames may be in flight per stream
@@ -785,6 +828,23 @@ enum riskseg_status riskseg_stream_submit(const struct riskseg_stream *stream,
                                           const void *pixels,
                                           size_t stride_bytes,
                                           riskseg_pixel_format format);
+
+/**
+ * `riskseg_stream_submit` with the size of the buffer: `pixels_bytes`
+ * bytes at `pixels`. A buffer shorter than the frame's extent is refused
+ * with `RISKSEG_STATUS_INVALID_ARGUMENT` before anything is read.
+ *
+ * Thread-safety as `riskseg_stream_process`.
+ *
+ * # Safety
+ * `stream` is a live stream; `pixels` is NULL or readable for
+ * `pixels_bytes` bytes.
+ */
+enum riskseg_status riskseg_stream_submit_n(struct riskseg_stream *stream,
+                                            const void *pixels,
+                                            size_t pixels_bytes,
+                                            size_t stride_bytes,
+                                            riskseg_pixel_format format);
 
 /**
  * Sets `*done` to true when the oldest frame in flight has finished (or
@@ -814,6 +874,25 @@ enum riskseg_status riskseg_stream_wait(const struct riskseg_stream *stream,
                                         size_t out_stride,
                                         riskseg_output_type out_type,
                                         struct riskseg_timings *timings);
+
+/**
+ * `riskseg_stream_wait` with the size of the buffer: `out_bytes` bytes at
+ * `out`. A buffer shorter than the frame's extent is refused with
+ * `RISKSEG_STATUS_INVALID_ARGUMENT` before anything is written, and the
+ * frame stays in flight.
+ *
+ * Thread-safety as `riskseg_stream_process`.
+ *
+ * # Safety
+ * `stream` is a live stream; `out` is NULL or writable for `out_bytes`
+ * bytes; `timings` is NULL or writable.
+ */
+enum riskseg_status riskseg_stream_wait_n(struct riskseg_stream *stream,
+                                          void *out,
+                                          size_t out_bytes,
+                                          size_t out_stride,
+                                          riskseg_output_type out_type,
+                                          struct riskseg_timings *timings);
 
 /**
  * Records one frame's work into the caller's command buffer `cmd`

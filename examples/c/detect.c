@@ -7,8 +7,8 @@
  *     --pad N                     extra bytes at the end of every input and
  *                                 output row (default 0)
  *     --bootstrap N               bootstrap frames (default: the library's)
- *     --sync                      riskseg_stream_process per frame instead
- *                                 of submit / read next frame / wait
+ *     --sync                      riskseg_stream_process_n per frame instead
+ *                                 of submit_n / read next frame / wait_n
  *     --device NAME               device whose name contains NAME
  *     --validation                Khronos validation; fail on any error
  *
@@ -212,17 +212,19 @@ int main(int argc, char **argv) {
     convert(rgb, w, h, layout, stride, staged);
     while (got == 1) {
         if (sync) {
-            CHECK(riskseg_stream_process(stream, staged, stride, layout->format, prob,
-                                         out_stride, RISKSEG_OUTPUT_TYPE_U8, &t));
+            CHECK(riskseg_stream_process_n(stream, staged, stride * h, stride, layout->format,
+                                           prob, out_stride * h, out_stride,
+                                           RISKSEG_OUTPUT_TYPE_U8, &t));
             got = read_ppm(f, &w, &h, &rgb);
             if (got == 1) convert(rgb, w, h, layout, stride, staged);
         } else {
             /* The frame is copied by submit: read and convert the next one
              * while the device works on this one. */
-            CHECK(riskseg_stream_submit(stream, staged, stride, layout->format));
+            CHECK(riskseg_stream_submit_n(stream, staged, stride * h, stride, layout->format));
             got = read_ppm(f, &w, &h, &rgb);
             if (got == 1) convert(rgb, w, h, layout, stride, staged);
-            CHECK(riskseg_stream_wait(stream, prob, out_stride, RISKSEG_OUTPUT_TYPE_U8, &t));
+            CHECK(riskseg_stream_wait_n(stream, prob, out_stride * h, out_stride,
+                                        RISKSEG_OUTPUT_TYPE_U8, &t));
         }
         if (write_pgm(outdir, frames, prob, w, h, out_stride)) goto done;
         if (t.available)

@@ -9,27 +9,89 @@ use super::versioned;
 use super::StreamState;
 use crate::{FrameInput, FrameOutput, PixelFormat, Stream};
 
-/// The bytes a strided image of `height` rows of `row` bytes spans.
-fn extent(stride: usize, row: usize, height: u32, what: &str) -> Result<usize, Fail> {
+/// The names of a strided image's arguments as the caller knows them, for
+/// messages: the pointer, the stride and the byte count.
+pub(super) struct Names {
+    pub(super) data: String,
+    pub(super) stride: String,
+    pub(super) bytes: String,
+}
+
+impl Names {
+    /// The plain arguments: `pixels`, `stride_bytes`, `pixels_bytes`.
+    pub(super) fn pixels() -> Names {
+        Names {
+            data: "pixels".into(),
+            stride: "stride_bytes".into(),
+            bytes: "pixels_bytes".into(),
+        }
+    }
+
+    /// The plain output arguments: `out`, `out_stride`, `out_bytes`.
+    pub(super) fn out() -> Names {
+        Names {
+            data: "out".into(),
+            stride: "out_stride".into(),
+            bytes: "out_bytes".into(),
+        }
+    }
+
+    /// The fields of a `riskseg_frame` called `what`.
+    fn frame(what: &str) -> Names {
+        Names {
+            data: format!("{what}.data"),
+            stride: format!("{what}.stride_bytes"),
+            bytes: format!("{what}.data_bytes"),
+        }
+    }
+}
+
+/// The bytes a strided image of `height` rows of `row` bytes spans, and,
+/// when the caller gave its buffer's byte count `len`, that it is enough.
+fn extent(
+    stride: usize,
+    row: usize,
+    height: u32,
+    len: Option<usize>,
+    names: &Names,
+) -> Result<usize, Fail> {
     if stride < row {
         return Err(Fail::new(
             riskseg_status::InvalidStride,
-            format!("{what} stride {stride} is smaller than one row of {row} bytes"),
+            format!(
+                "`{}` is {stride}, smaller than one row of {row} bytes",
+                names.stride
+            ),
         ));
     }
-    (height as usize - 1)
+    let n = (height as usize - 1)
         .checked_mul(stride)
         .and_then(|n| n.checked_add(row))
         .filter(|&n| n <= isize::MAX as usize)
         .ok_or_else(|| {
             Fail::new(
                 riskseg_status::InvalidStride,
-                format!("{what} stride {stride} times {height} rows overflows the address space"),
+                format!(
+                    "`{}` {stride} times {height} rows overflows the address space",
+                    names.stride
+                ),
             )
-        })
+        })?;
+    match len {
+        Some(len) if len < n => Err(Fail::new(
+            riskseg_status::InvalidArgument,
+            format!(
+                "`{}` is {len}, but the frame spans {n} bytes of `{}` ({} rows of `{}` {stride} \
+                 bytes, the last {row}): the buffer is too short",
+                names.bytes, names.data, height, names.stride
+            ),
+        )),
+        _ => Ok(n),
+    }
 }
 
-/// Borrows the caller's input frame after checking its layout.
+/// Borrows the caller's input frame after checking its layout and, when
+/// given, its buffer's byte count `len`.
 ///
 /// # Safety
 /// `pixels` is NULL or readable for the frame's extent.
@@ -38,16 +100,18 @@ pub(super) unsafe fn input<'a>(
     pixels: *const c_void,
     stride: usize,
     format: RawPixelFormat,
+    len: Option<usize>,
+    names: &Names,
 ) -> Result<(&'a [u8], PixelFormat), Fail> {
     let format = pixel_format(format)?;
     if pixels.is_null() {
-        return Err(Fail::null("pixels"));
+        return Err(Fail::null(&names.data));
     }
     let row = s.width() as usize * format.bytes_per_pixel();
-    let len = extent(stride, row, s.height(), "input")?;
+    let n = extent(stride, row, s.height(), len, names)?;
     // SAFETY: the caller's contract.
     Ok((
-        unsafe { std::slice::from_raw_parts(pixels as *const u8, len) },
+        unsafe { std::slice::from_raw_parts(pixels as *const u8, n) },
         format,
     ))
 }
@@ -60,21 +124,26 @@ pub(super) struct Output {
 }
 
 impl Output {
+    /// Checks the output's layout and, when given, its buffer's byte count
+    /// `len`.
     pub(super) fn new(
         s: &Stream,
         out: *mut c_void,
         stride: usize,
         ty: RawOutputType,
+        len: Option<usize>,
     ) -> Result<Output, Fail> {
         let ty = output_type(ty)?;
+        let names = Names::out();
         if out.is_null() {
-            return Err(Fail::null("out"));
+            return Err(Fail::null(&names.data));
         }
         extent(
             stride,
             s.width() as usize * ty.bytes(),
             s.height(),
-            "output",
+            len,
+            &names,
         )?;
         Ok(Output {
             ptr: out as *mut u8,
@@ -209,12 +278,33 @@ pub(super) unsafe fn frame_input<'a>(
 ) -> Result<FrameInput<'a>, Fail> {
     // SAFETY: the caller's contract.
     let f = unsafe { versioned::read(frame, what) }?;
+    // A frame of the first layout has no byte counts: not checked.
+    let lengths = f.has_lengths();
+    let len = |n: usize| lengths.then_some(n);
     // SAFETY: the caller's contract.
-    let (data, format) = unsafe { input(s, f.data, f.stride_bytes, f.format) }?;
+    let (data, format) = unsafe {
+        input(
+            s,
+            f.data,
+            f.stride_bytes,
+            f.format,
+            len(f.data_bytes),
+            &Names::frame(what),
+        )
+    }?;
     let known = if f.known_mask.is_null() {
         None
     } else {
         let n = s.width() as usize * s.height() as usize;
+        if let Some(got) = len(f.known_mask_bytes).filter(|&got| got < n) {
+            return Err(Fail::new(
+                riskseg_status::InvalidArgument,
+                format!(
+                    "`{what}.known_mask_bytes` is {got}, but the mask has width * height = {n} \
+                     bytes: the buffer at `{what}.known_mask` is too short"
+                ),
+            ));
+        }
         // SAFETY: the caller's contract: `width * height` bytes.
         Some(unsafe { std::slice::from_raw_parts(f.known_mask, n) })
     };

@@ -99,7 +99,7 @@ pub unsafe extern "C" fn riskseg_stream_wait2(
         // SAFETY: the caller's contract.
         let info = unsafe { InfoOut::check(info, "info") }?;
         let mut st = h.lock();
-        let output = Output::new(&st.stream, out, out_stride, out_type)?;
+        let output = Output::new(&st.stream, out, out_stride, out_type, None)?;
         // SAFETY: the caller's contract.
         let o = unsafe { finish(&mut st, &output) }?;
         // SAFETY: checked above.

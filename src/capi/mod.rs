@@ -44,15 +44,19 @@ pub use types::*;
 
 pub use batch::riskseg_engine_process_batch;
 pub use engine::{
-    riskseg_engine_config_default, riskseg_engine_create, riskseg_engine_create_external,
-    riskseg_engine_destroy, riskseg_engine_device_name, riskseg_engine_take_validation_errors,
+    riskseg_engine_config_default, riskseg_engine_config_init, riskseg_engine_create,
+    riskseg_engine_create_external, riskseg_engine_destroy, riskseg_engine_device_name,
+    riskseg_engine_take_validation_errors,
 };
-pub use frame::{riskseg_frame_default, riskseg_stream_submit2, riskseg_stream_wait2};
+pub use frame::{
+    riskseg_frame_default, riskseg_frame_init, riskseg_stream_submit2, riskseg_stream_wait2,
+};
 pub use model::{riskseg_stream_load_model, riskseg_stream_save_model};
 pub use stream::{
     riskseg_stream_create, riskseg_stream_destroy, riskseg_stream_frame_index, riskseg_stream_poll,
-    riskseg_stream_process, riskseg_stream_record, riskseg_stream_set_timings,
-    riskseg_stream_submit, riskseg_stream_wait,
+    riskseg_stream_process, riskseg_stream_process_n, riskseg_stream_record,
+    riskseg_stream_set_timings, riskseg_stream_submit, riskseg_stream_submit_n,
+    riskseg_stream_wait, riskseg_stream_wait_n,
 };
 
 use status::{guard, Fail};

@@ -7,7 +7,7 @@ use std::sync::Mutex;
 
 use ash::vk::{self, Handle};
 
-use super::buffers::{finish, input, put_timings, Output};
+use super::buffers::{finish, input, put_timings, Names, Output};
 use super::handles::{self, Kind};
 use super::status::{guard, riskseg_status, Fail};
 use super::types::*;
@@ -113,18 +113,93 @@ pub unsafe extern "C" fn riskseg_stream_process(
 ) -> riskseg_status {
     guard(|| {
         // SAFETY: the caller's contract.
-        let h = unsafe { handles::get(stream, Kind::Stream, "stream") }?;
-        let mut st = h.lock();
-        // SAFETY: the caller's contract.
-        let (data, format) = unsafe { input(&st.stream, pixels, stride_bytes, format) }?;
-        let output = Output::new(&st.stream, out, out_stride, out_type)?;
-        st.stream.submit(data, stride_bytes, format)?;
-        // SAFETY: the caller's contract.
-        let o = unsafe { finish(&mut st, &output) }?;
-        // SAFETY: the caller's contract.
-        unsafe { put_timings(timings, o.timings) };
-        Ok(())
+        unsafe {
+            process(
+                stream,
+                (pixels, None, stride_bytes, format),
+                (out, None, out_stride, out_type),
+                timings,
+            )
+        }
     })
+}
+
+/// `riskseg_stream_process` with the size of each buffer: `pixels_bytes`
+/// bytes at `pixels`, `out_bytes` at `out`. A buffer shorter than the
+/// frame's extent (`(height - 1) * stride + width * bytes per pixel`, for
+/// each) is refused with `RISKSEG_STATUS_INVALID_ARGUMENT` (the message
+/// names the argument) before anything is read or written. A new function
+/// rather than new arguments, so that programs built against
+/// `riskseg_stream_process` keep working.
+///
+/// Thread-safety as `riskseg_stream_process`.
+///
+/// # Safety
+/// `stream` is a live stream; `pixels` is NULL or readable for
+/// `pixels_bytes` bytes; `out` is NULL or writable for `out_bytes` bytes;
+/// `timings` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_stream_process_n(
+    stream: *mut riskseg_stream,
+    pixels: *const c_void,
+    pixels_bytes: usize,
+    stride_bytes: usize,
+    format: RawPixelFormat,
+    out: *mut c_void,
+    out_bytes: usize,
+    out_stride: usize,
+    out_type: RawOutputType,
+    timings: *mut riskseg_timings,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe {
+            process(
+                stream,
+                (pixels, Some(pixels_bytes), stride_bytes, format),
+                (out, Some(out_bytes), out_stride, out_type),
+                timings,
+            )
+        }
+    })
+}
+
+/// A caller's input image: pointer, byte count (if given), stride, format.
+type In = (*const c_void, Option<usize>, usize, RawPixelFormat);
+/// A caller's output image: pointer, byte count (if given), stride, type.
+type Out = (*mut c_void, Option<usize>, usize, RawOutputType);
+
+/// `riskseg_stream_process` and `_process_n`.
+///
+/// # Safety
+/// As `riskseg_stream_process_n`, with the byte counts where given.
+unsafe fn process(
+    stream: *const riskseg_stream,
+    (pixels, pixels_bytes, stride_bytes, format): In,
+    (out, out_bytes, out_stride, out_type): Out,
+    timings: *mut riskseg_timings,
+) -> Result<(), Fail> {
+    // SAFETY: the caller's contract.
+    let h = unsafe { handles::get(stream, Kind::Stream, "stream") }?;
+    let mut st = h.lock();
+    // SAFETY: the caller's contract.
+    let (data, format) = unsafe {
+        input(
+            &st.stream,
+            pixels,
+            stride_bytes,
+            format,
+            pixels_bytes,
+            &Names::pixels(),
+        )
+    }?;
+    let output = Output::new(&st.stream, out, out_stride, out_type, out_bytes)?;
+    st.stream.submit(data, stride_bytes, format)?;
+    // SAFETY: the caller's contract.
+    let o = unsafe { finish(&mut st, &output) }?;
+    // SAFETY: the caller's contract.
+    unsafe { put_timings(timings, o.timings) };
+    Ok(())
 }
 
 /// Starts one frame without waiting for it (the layout is as in
@@ -149,13 +224,57 @@ pub unsafe extern "C" fn riskseg_stream_submit(
 ) -> riskseg_status {
     guard(|| {
         // SAFETY: the caller's contract.
-        let h = unsafe { handles::get(stream, Kind::Stream, "stream") }?;
-        let mut st = h.lock();
-        // SAFETY: the caller's contract.
-        let (data, format) = unsafe { input(&st.stream, pixels, stride_bytes, format) }?;
-        st.stream.submit(data, stride_bytes, format)?;
-        Ok(())
+        unsafe { submit(stream, (pixels, None, stride_bytes, format)) }
     })
+}
+
+/// `riskseg_stream_submit` with the size of the buffer: `pixels_bytes`
+/// bytes at `pixels`. A buffer shorter than the frame's extent is refused
+/// with `RISKSEG_STATUS_INVALID_ARGUMENT` before anything is read.
+///
+/// Thread-safety as `riskseg_stream_process`.
+///
+/// # Safety
+/// `stream` is a live stream; `pixels` is NULL or readable for
+/// `pixels_bytes` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_stream_submit_n(
+    stream: *mut riskseg_stream,
+    pixels: *const c_void,
+    pixels_bytes: usize,
+    stride_bytes: usize,
+    format: RawPixelFormat,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe { submit(stream, (pixels, Some(pixels_bytes), stride_bytes, format)) }
+    })
+}
+
+/// `riskseg_stream_submit` and `_submit_n`.
+///
+/// # Safety
+/// As `riskseg_stream_submit_n`, with the byte count where given.
+unsafe fn submit(
+    stream: *const riskseg_stream,
+    (pixels, pixels_bytes, stride_bytes, format): In,
+) -> Result<(), Fail> {
+    // SAFETY: the caller's contract.
+    let h = unsafe { handles::get(stream, Kind::Stream, "stream") }?;
+    let mut st = h.lock();
+    // SAFETY: the caller's contract.
+    let (data, format) = unsafe {
+        input(
+            &st.stream,
+            pixels,
+            stride_bytes,
+            format,
+            pixels_bytes,
+            &Names::pixels(),
+        )
+    }?;
+    st.stream.submit(data, stride_bytes, format)?;
+    Ok(())
 }
 
 /// Sets `*done` to true when the oldest frame in flight has finished (or
@@ -201,15 +320,59 @@ pub unsafe extern "C" fn riskseg_stream_wait(
 ) -> riskseg_status {
     guard(|| {
         // SAFETY: the caller's contract.
-        let h = unsafe { handles::get(stream, Kind::Stream, "stream") }?;
-        let mut st = h.lock();
-        let output = Output::new(&st.stream, out, out_stride, out_type)?;
-        // SAFETY: the caller's contract.
-        let o = unsafe { finish(&mut st, &output) }?;
-        // SAFETY: the caller's contract.
-        unsafe { put_timings(timings, o.timings) };
-        Ok(())
+        unsafe { wait(stream, (out, None, out_stride, out_type), timings) }
     })
+}
+
+/// `riskseg_stream_wait` with the size of the buffer: `out_bytes` bytes at
+/// `out`. A buffer shorter than the frame's extent is refused with
+/// `RISKSEG_STATUS_INVALID_ARGUMENT` before anything is written, and the
+/// frame stays in flight.
+///
+/// Thread-safety as `riskseg_stream_process`.
+///
+/// # Safety
+/// `stream` is a live stream; `out` is NULL or writable for `out_bytes`
+/// bytes; `timings` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_stream_wait_n(
+    stream: *mut riskseg_stream,
+    out: *mut c_void,
+    out_bytes: usize,
+    out_stride: usize,
+    out_type: RawOutputType,
+    timings: *mut riskseg_timings,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe {
+            wait(
+                stream,
+                (out, Some(out_bytes), out_stride, out_type),
+                timings,
+            )
+        }
+    })
+}
+
+/// `riskseg_stream_wait` and `_wait_n`.
+///
+/// # Safety
+/// As `riskseg_stream_wait_n`, with the byte count where given.
+unsafe fn wait(
+    stream: *const riskseg_stream,
+    (out, out_bytes, out_stride, out_type): Out,
+    timings: *mut riskseg_timings,
+) -> Result<(), Fail> {
+    // SAFETY: the caller's contract.
+    let h = unsafe { handles::get(stream, Kind::Stream, "stream") }?;
+    let mut st = h.lock();
+    let output = Output::new(&st.stream, out, out_stride, out_type, out_bytes)?;
+    // SAFETY: the caller's contract.
+    let o = unsafe { finish(&mut st, &output) }?;
+    // SAFETY: the caller's contract.
+    unsafe { put_timings(timings, o.timings) };
+    Ok(())
 }
 
 /// Records one frame's work into the caller's command buffer `cmd`

@@ -430,7 +430,8 @@ impl riskseg_timings {
 
 /// One input frame with every option, for `riskseg_stream_submit2` and
 /// `riskseg_engine_process_batch`. Fill with `riskseg_frame_default`, then
-/// set the fields.
+/// set the fields: `data`, `stride_bytes`, `format` and `data_bytes` at
+/// least.
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct riskseg_frame {
@@ -453,10 +454,47 @@ pub struct riskseg_frame {
     /// The caller's capture time in nanoseconds (any clock), returned in
     /// `riskseg_frame_info.timestamp_ns`.
     pub timestamp_ns: u64,
+    /// The size in bytes of the buffer at `data`: at least the frame's
+    /// extent, `(height - 1) * stride_bytes + width * bytes_per_pixel`,
+    /// else the frame is refused with `RISKSEG_STATUS_INVALID_ARGUMENT`
+    /// (0, the default, is always refused). Added after riskseg 0.1.0: a
+    /// `riskseg_frame` of the 0.1.0 layout has neither byte count, and its
+    /// buffers are not checked.
+    pub data_bytes: usize,
+    /// The size in bytes of the buffer at `known_mask` when it is not
+    /// NULL: at least `width * height`, else the frame is refused with
+    /// `RISKSEG_STATUS_INVALID_ARGUMENT`. Ignored when `known_mask` is NULL.
+    pub known_mask_bytes: usize,
 }
 
+/// `riskseg_frame` as riskseg 0.1.0 published it, for its size: the
+/// fields up to `timestamp_ns`.
+#[repr(C)]
+#[derive(Clone, Copy)]
+#[allow(dead_code)]
+struct riskseg_frame_v1 {
+    struct_size: u32,
+    version: u32,
+    data: *const c_void,
+    stride_bytes: usize,
+    format: RawPixelFormat,
+    known_mask: *const u8,
+    timestamp_ns: u64,
+}
+
+// The first layout is a prefix of today's.
+const _: () = {
+    use std::mem::offset_of;
+    assert!(offset_of!(riskseg_frame_v1, data) == offset_of!(riskseg_frame, data));
+    assert!(offset_of!(riskseg_frame_v1, stride_bytes) == offset_of!(riskseg_frame, stride_bytes));
+    assert!(offset_of!(riskseg_frame_v1, format) == offset_of!(riskseg_frame, format));
+    assert!(offset_of!(riskseg_frame_v1, known_mask) == offset_of!(riskseg_frame, known_mask));
+    assert!(offset_of!(riskseg_frame_v1, timestamp_ns) == offset_of!(riskseg_frame, timestamp_ns));
+    assert!(size_of::<riskseg_frame_v1>() <= offset_of!(riskseg_frame, data_bytes));
+};
+
 impl riskseg_frame {
-    /// The defaults: no data, RGB8, no mask, timestamp 0.
+    /// The defaults: no data, RGB8, no mask, timestamp 0, byte counts 0.
     pub fn default_frame() -> riskseg_frame {
         riskseg_frame {
             struct_size: size_of::<riskseg_frame>() as u32,
@@ -466,7 +504,15 @@ impl riskseg_frame {
             format: riskseg_pixel_format::Rgb8 as c_int,
             known_mask: std::ptr::null(),
             timestamp_ns: 0,
+            data_bytes: 0,
+            known_mask_bytes: 0,
         }
+    }
+
+    /// Whether the caller's struct has `data_bytes` and
+    /// `known_mask_bytes` (its `struct_size` is not the 0.1.0 one).
+    pub fn has_lengths(&self) -> bool {
+        self.struct_size as usize >= size_of::<riskseg_frame>()
     }
 }
 
@@ -595,8 +641,8 @@ const _: () = assert!(last_is_current::<riskseg_external_device>());
 impl Versioned for riskseg_frame {
     const NAME: &'static str = "riskseg_frame";
     const VERSION: u32 = RISKSEG_FRAME_VERSION;
-    /// riskseg 0.1.0.
-    const SIZES: &'static [usize] = &[size_of::<riskseg_frame>()];
+    /// riskseg 0.1.0; then `data_bytes` and `known_mask_bytes`.
+    const SIZES: &'static [usize] = &[size_of::<riskseg_frame_v1>(), size_of::<riskseg_frame>()];
     const HOW: &'static str = "fill it with riskseg_frame_default";
     fn defaults() -> Self {
         riskseg_frame::default_frame()

@@ -9,6 +9,7 @@
  * to status_test's). Exit status 0 on success.
  */
 
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -105,6 +106,123 @@ static void check_stale_handles(void) {
     OK(riskseg_stream_destroy(s));
 }
 
+/* Buffers shorter than the frame are refused when their size is given
+ * (the _n functions, riskseg_frame.data_bytes and known_mask_bytes), and
+ * the results are those of the calls without sizes. */
+static void check_buffer_lengths(void) {
+    enum { PAD = 5, STRIDE = W * 3 + PAD, OUT_STRIDE = W * 4 + 3 };
+    /* the extent: the last row without its padding */
+    const size_t in_bytes = (size_t)(H - 1) * STRIDE + W * 3;
+    const size_t out_bytes = (size_t)(H - 1) * OUT_STRIDE + W * 4;
+    static unsigned char rgb[H * STRIDE], mask[W * H];
+    static unsigned char out[H * OUT_STRIDE], ref[H * OUT_STRIDE];
+    riskseg_stream *s = NULL, *twin = NULL;
+    uint64_t index = 0;
+    OK(riskseg_stream_create(engine, W, H, NULL, &s));
+    OK(riskseg_stream_create(engine, W, H, NULL, &twin));
+    for (size_t i = 0; i < sizeof rgb; i++) rgb[i] = (unsigned char)(i * 7u);
+    for (size_t i = 0; i < sizeof mask; i++) mask[i] = i % 4 == 0;
+
+    /* process_n: either buffer one byte short */
+    EXPECT(riskseg_stream_process_n(s, rgb, in_bytes - 1, STRIDE, RISKSEG_PIXEL_FORMAT_RGB8, out,
+                                    out_bytes, OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL),
+           RISKSEG_STATUS_INVALID_ARGUMENT);
+    MESSAGE_HAS("pixels_bytes");
+    EXPECT(riskseg_stream_process_n(s, rgb, in_bytes, STRIDE, RISKSEG_PIXEL_FORMAT_RGB8, out,
+                                    out_bytes - 1, OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL),
+           RISKSEG_STATUS_INVALID_ARGUMENT);
+    MESSAGE_HAS("out_bytes");
+    EXPECT(riskseg_stream_process_n(s, rgb, 0, STRIDE, RISKSEG_PIXEL_FORMAT_RGB8, out, out_bytes,
+                                    OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL),
+           RISKSEG_STATUS_INVALID_ARGUMENT);
+    /* the layout is checked as without sizes */
+    EXPECT(riskseg_stream_process_n(s, rgb, in_bytes, W * 3 - 1, RISKSEG_PIXEL_FORMAT_RGB8, out,
+                                    out_bytes, OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL),
+           RISKSEG_STATUS_INVALID_STRIDE);
+    MESSAGE_HAS("stride_bytes");
+    OK(riskseg_stream_frame_index(s, &index));
+    CHECK(index == 0); /* nothing was started */
+    /* exactly the extent is enough; results as without sizes */
+    OK(riskseg_stream_process_n(s, rgb, in_bytes, STRIDE, RISKSEG_PIXEL_FORMAT_RGB8, out,
+                                out_bytes, OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL));
+    OK(riskseg_stream_process(twin, rgb, STRIDE, RISKSEG_PIXEL_FORMAT_RGB8, ref, OUT_STRIDE,
+                              RISKSEG_OUTPUT_TYPE_F32, NULL));
+    for (unsigned y = 0; y < H; y++)
+        CHECK(memcmp(out + y * OUT_STRIDE, ref + y * OUT_STRIDE, W * 4) == 0);
+
+    /* submit_n / wait_n */
+    EXPECT(riskseg_stream_submit_n(s, rgb, in_bytes - 1, STRIDE, RISKSEG_PIXEL_FORMAT_RGB8),
+           RISKSEG_STATUS_INVALID_ARGUMENT);
+    MESSAGE_HAS("pixels_bytes");
+    OK(riskseg_stream_submit_n(s, rgb, sizeof rgb, STRIDE, RISKSEG_PIXEL_FORMAT_RGB8));
+    EXPECT(riskseg_stream_wait_n(s, out, out_bytes - 1, OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL),
+           RISKSEG_STATUS_INVALID_ARGUMENT);
+    MESSAGE_HAS("out_bytes");
+    /* u8 output: one byte a pixel */
+    EXPECT(riskseg_stream_wait_n(s, out, (size_t)(H - 1) * OUT_STRIDE + W - 1, OUT_STRIDE,
+                                 RISKSEG_OUTPUT_TYPE_U8, NULL),
+           RISKSEG_STATUS_INVALID_ARGUMENT);
+    /* the refused waits left the frame in flight */
+    OK(riskseg_stream_wait_n(s, out, out_bytes, OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL));
+    OK(riskseg_stream_process(twin, rgb, STRIDE, RISKSEG_PIXEL_FORMAT_RGB8, ref, OUT_STRIDE,
+                              RISKSEG_OUTPUT_TYPE_F32, NULL));
+    for (unsigned y = 0; y < H; y++)
+        CHECK(memcmp(out + y * OUT_STRIDE, ref + y * OUT_STRIDE, W * 4) == 0);
+
+    /* riskseg_frame of this header: data_bytes and known_mask_bytes */
+    riskseg_frame fr;
+    OK(riskseg_frame_default(&fr));
+    CHECK(fr.struct_size == sizeof fr && fr.data_bytes == 0 && fr.known_mask_bytes == 0);
+    fr.stride_bytes = STRIDE;
+    fr.format = RISKSEG_PIXEL_FORMAT_RGB8;
+    EXPECT(riskseg_stream_submit2(s, &fr), RISKSEG_STATUS_NULL_POINTER);
+    MESSAGE_HAS("frame.data");
+    fr.data = rgb;
+    EXPECT(riskseg_stream_submit2(s, &fr), RISKSEG_STATUS_INVALID_ARGUMENT); /* 0 bytes */
+    MESSAGE_HAS("frame.data_bytes");
+    fr.data_bytes = in_bytes - 1;
+    EXPECT(riskseg_stream_submit2(s, &fr), RISKSEG_STATUS_INVALID_ARGUMENT);
+    MESSAGE_HAS("frame.data_bytes");
+    fr.stride_bytes = 1;
+    EXPECT(riskseg_stream_submit2(s, &fr), RISKSEG_STATUS_INVALID_STRIDE);
+    MESSAGE_HAS("frame.stride_bytes");
+    fr.stride_bytes = STRIDE;
+    fr.data_bytes = in_bytes;
+    fr.known_mask = mask;
+    fr.known_mask_bytes = W * H - 1;
+    EXPECT(riskseg_stream_submit2(s, &fr), RISKSEG_STATUS_INVALID_ARGUMENT);
+    MESSAGE_HAS("frame.known_mask_bytes");
+    /* in a batch, the entry is named */
+    const riskseg_frame *frames[1] = {&fr};
+    float *outs[1] = {(float *)(void *)out};
+    EXPECT(riskseg_engine_process_batch(engine, 1, &s, frames, outs, NULL),
+           RISKSEG_STATUS_INVALID_ARGUMENT);
+    MESSAGE_HAS("frames[0].known_mask_bytes");
+    fr.known_mask_bytes = W * H;
+    OK(riskseg_stream_submit2(s, &fr));
+    OK(riskseg_stream_wait(s, out, OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL));
+    float known;
+    memcpy(&known, out, sizeof known);
+    CHECK(known == RISKSEG_KNOWN); /* mask[0] is set */
+
+    /* The first layout's size keeps the first layout's meaning: no byte
+     * counts, nothing checked (tests/c/v1_test.c does this with that
+     * header's own struct). */
+    riskseg_frame v1 = fr;
+    v1.struct_size = (uint32_t)offsetof(riskseg_frame, data_bytes);
+    v1.data_bytes = 0;
+    v1.known_mask_bytes = 0;
+    OK(riskseg_stream_submit2(s, &v1));
+    OK(riskseg_stream_wait(s, out, OUT_STRIDE, RISKSEG_OUTPUT_TYPE_F32, NULL));
+    /* sizes between the published ones are refused */
+    v1.struct_size += 4;
+    EXPECT(riskseg_stream_submit2(s, &v1), RISKSEG_STATUS_STRUCT_VERSION);
+    CHECK(riskseg_frame_init(&v1, sizeof v1 - 1) == RISKSEG_STATUS_STRUCT_VERSION);
+
+    OK(riskseg_stream_destroy(twin));
+    OK(riskseg_stream_destroy(s));
+}
+
 int main(int argc, char **argv) {
     if (argc == 2 && !strcmp(argv[1], "--quick")) {
         rounds = 4;
@@ -116,6 +234,7 @@ int main(int argc, char **argv) {
     OK(riskseg_engine_create(NULL, &engine));
     if (engine != NULL) {
         check_stale_handles();
+        check_buffer_lengths();
         OK(riskseg_engine_destroy(engine));
     }
     for (int i = 0; i < NCODES; i++)

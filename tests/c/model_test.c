@@ -192,9 +192,11 @@ static void check_mask(void) {
     CHECK(fr.struct_size == sizeof(riskseg_frame) && fr.version == RISKSEG_FRAME_VERSION);
     CHECK(fr.known_mask == NULL && fr.timestamp_ns == 0);
     fr.data = rgb;
+    fr.data_bytes = sizeof rgb;
     fr.stride_bytes = W * 3;
     fr.format = RISKSEG_PIXEL_FORMAT_RGB8;
     fr.known_mask = mask;
+    fr.known_mask_bytes = sizeof mask;
     for (unsigned f = 0; f < 3; f++) {
         make_frame(f, W, H, rgb);
         fr.timestamp_ns = 1000000007ull * (f + 1);
@@ -244,9 +246,11 @@ static void check_batch(void) {
         alone[i] = new_stream(ws[i], hs[i], NULL);
         OK(riskseg_frame_default(&fr[i]));
         fr[i].data = rgb[i];
+        fr[i].data_bytes = sizeof rgb[i];
         fr[i].stride_bytes = ws[i] * 3;
     }
     fr[1].known_mask = mask; /* one masked, one not */
+    fr[1].known_mask_bytes = sizeof mask;
     const riskseg_frame *frames[2] = {&fr[0], &fr[1]};
     float *outs[2] = {out[0], out[1]};
     for (unsigned f = 0; f < 3; f++) {
