@@ -170,7 +170,7 @@ typedef enum riskseg_status {
     RISKSEG_STATUS_LOADER = 11,
     /**
      * No Vulkan device matches the request, or the device lacks a feature
-     * riskseg needs.
+     * riskseg needs (an external device: was created without it).
      */
     RISKSEG_STATUS_NO_DEVICE = 12,
     /**
@@ -461,6 +461,21 @@ typedef struct riskseg_external_device {
      * A `VkQueue` of that family.
      */
     riskseg_vk_queue queue;
+    /**
+     * The features `device` was created with: the `pNext` chain given to
+     * `vkCreateDevice` (`VkDeviceCreateInfo.pNext`), or any chain of
+     * Vulkan structs that holds them. riskseg reads
+     * `VkPhysicalDeviceVulkan12Features` or
+     * `VkPhysicalDevice8BitStorageFeatures` (`storageBuffer8BitAccess`) and
+     * `VkPhysicalDeviceVulkan13Features` or
+     * `VkPhysicalDeviceSynchronization2Features` (`synchronization2`), and
+     * skips every other struct; NULL is a chain that enables nothing.
+     * Either feature missing is `RISKSEG_STATUS_NO_DEVICE`, before any
+     * Vulkan call. Added after riskseg 0.1.0: with the 0.1.0 struct size
+     * the library cannot know the features, and checks none (a device
+     * without them then fails at the first frame, as invalid usage).
+     */
+    const void *enabled_features;
 } riskseg_external_device;
 
 /**
@@ -669,9 +684,13 @@ enum riskseg_status riskseg_engine_create(const struct riskseg_engine_config *co
  * `storageBuffer8BitAccess` enabled (VkPhysicalDeviceVulkan12Features);
  * `synchronization2` enabled (VkPhysicalDeviceVulkan13Features, or
  * VK_KHR_synchronization2 and its feature struct); `queue_family`
- * supports compute. riskseg submits to `queue` only in
- * `riskseg_stream_create`, `riskseg_stream_process`,
- * `riskseg_stream_submit`, `riskseg_stream_submit2`,
+ * supports compute. `device->enabled_features` says which features the
+ * device was created with (pass `VkDeviceCreateInfo.pNext`); without
+ * either feature the call gives `RISKSEG_STATUS_NO_DEVICE` (a
+ * `riskseg_external_device` of riskseg 0.1.0's size has no
+ * `enabled_features`, and then nothing is checked). riskseg submits to
+ * `queue` only in `riskseg_stream_create`, `riskseg_stream_process` (and
+ * `_n`), `riskseg_stream_submit` (and `_n`), `riskseg_stream_submit2`,
  * `riskseg_engine_process_batch`, `riskseg_stream_save_model` and
  * `riskseg_stream_load_model`: the caller must not use the queue from
  * another thread during those calls (Vulkan's external synchronization
@@ -681,7 +700,8 @@ enum riskseg_status riskseg_engine_create(const struct riskseg_engine_config *co
  *
  * # Safety
  * `device` is NULL or a filled `riskseg_external_device` whose handles are
- * valid and belong together; `engine` is NULL or writable.
+ * valid and belong together, and whose `enabled_features` is NULL or a
+ * valid `pNext` chain; `engine` is NULL or writable.
  */
 enum riskseg_status riskseg_engine_create_external(const struct riskseg_external_device *device,
                                                    struct riskseg_engine **engine);

@@ -93,9 +93,13 @@ pub unsafe extern "C" fn riskseg_engine_create(
 /// `storageBuffer8BitAccess` enabled (VkPhysicalDeviceVulkan12Features);
 /// `synchronization2` enabled (VkPhysicalDeviceVulkan13Features, or
 /// VK_KHR_synchronization2 and its feature struct); `queue_family`
-/// supports compute. riskseg submits to `queue` only in
-/// `riskseg_stream_create`, `riskseg_stream_process`,
-/// `riskseg_stream_submit`, `riskseg_stream_submit2`,
+/// supports compute. `device->enabled_features` says which features the
+/// device was created with (pass `VkDeviceCreateInfo.pNext`); without
+/// either feature the call gives `RISKSEG_STATUS_NO_DEVICE` (a
+/// `riskseg_external_device` of riskseg 0.1.0's size has no
+/// `enabled_features`, and then nothing is checked). riskseg submits to
+/// `queue` only in `riskseg_stream_create`, `riskseg_stream_process` (and
+/// `_n`), `riskseg_stream_submit` (and `_n`), `riskseg_stream_submit2`,
 /// `riskseg_engine_process_batch`, `riskseg_stream_save_model` and
 /// `riskseg_stream_load_model`: the caller must not use the queue from
 /// another thread during those calls (Vulkan's external synchronization
@@ -105,7 +109,8 @@ pub unsafe extern "C" fn riskseg_engine_create(
 ///
 /// # Safety
 /// `device` is NULL or a filled `riskseg_external_device` whose handles are
-/// valid and belong together; `engine` is NULL or writable.
+/// valid and belong together, and whose `enabled_features` is NULL or a
+/// valid `pNext` chain; `engine` is NULL or writable.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_engine_create_external(
     device: *const riskseg_external_device,
@@ -115,7 +120,12 @@ pub unsafe extern "C" fn riskseg_engine_create_external(
         // SAFETY: the caller's contract.
         unsafe { put(engine, std::ptr::null_mut(), "engine")? };
         // SAFETY: the caller's contract.
-        let ext = unsafe { versioned::read(device, "device") }?.to_external()?;
+        let x = unsafe { versioned::read(device, "device") }?;
+        let ext = x.to_external()?;
+        if x.has_features() {
+            // SAFETY: the caller's contract on the chain.
+            unsafe { x.check_features() }?;
+        }
         // SAFETY: the caller's contract on the handles.
         let handle = new_engine(unsafe { Engine::from_external(&ext) }?);
         // SAFETY: checked writable above.

@@ -51,7 +51,7 @@ pub enum riskseg_status {
     /// The Vulkan loader (libvulkan.so.1) could not be loaded.
     Loader = 11,
     /// No Vulkan device matches the request, or the device lacks a feature
-    /// riskseg needs.
+    /// riskseg needs (an external device: was created without it).
     NoDevice = 12,
     /// A Vulkan call failed (the message names the call and its VkResult).
     Vulkan = 13,

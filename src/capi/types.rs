@@ -345,9 +345,145 @@ pub struct riskseg_external_device {
     pub queue_family: u32,
     /// A `VkQueue` of that family.
     pub queue: riskseg_vk_queue,
+    /// The features `device` was created with: the `pNext` chain given to
+    /// `vkCreateDevice` (`VkDeviceCreateInfo.pNext`), or any chain of
+    /// Vulkan structs that holds them. riskseg reads
+    /// `VkPhysicalDeviceVulkan12Features` or
+    /// `VkPhysicalDevice8BitStorageFeatures` (`storageBuffer8BitAccess`) and
+    /// `VkPhysicalDeviceVulkan13Features` or
+    /// `VkPhysicalDeviceSynchronization2Features` (`synchronization2`), and
+    /// skips every other struct; NULL is a chain that enables nothing.
+    /// Either feature missing is `RISKSEG_STATUS_NO_DEVICE`, before any
+    /// Vulkan call. Added after riskseg 0.1.0: with the 0.1.0 struct size
+    /// the library cannot know the features, and checks none (a device
+    /// without them then fails at the first frame, as invalid usage).
+    pub enabled_features: *const c_void,
 }
 
+/// `riskseg_external_device` as riskseg 0.1.0 published it, for its size:
+/// the fields up to `queue`.
+#[repr(C)]
+#[derive(Clone, Copy)]
+#[allow(dead_code)]
+struct riskseg_external_device_v1 {
+    struct_size: u32,
+    version: u32,
+    get_instance_proc_addr: riskseg_pfn_get_instance_proc_addr,
+    instance: riskseg_vk_instance,
+    physical_device: riskseg_vk_physical_device,
+    device: riskseg_vk_device,
+    queue_family: u32,
+    queue: riskseg_vk_queue,
+}
+
+// The first layout is a prefix of today's.
+const _: () = {
+    use std::mem::offset_of;
+    type V1 = riskseg_external_device_v1;
+    type Now = riskseg_external_device;
+    assert!(offset_of!(V1, get_instance_proc_addr) == offset_of!(Now, get_instance_proc_addr));
+    assert!(offset_of!(V1, instance) == offset_of!(Now, instance));
+    assert!(offset_of!(V1, physical_device) == offset_of!(Now, physical_device));
+    assert!(offset_of!(V1, device) == offset_of!(Now, device));
+    assert!(offset_of!(V1, queue_family) == offset_of!(Now, queue_family));
+    assert!(offset_of!(V1, queue) == offset_of!(Now, queue));
+    assert!(size_of::<V1>() <= offset_of!(Now, enabled_features));
+};
+
+/// How many structs of a `pNext` chain are read at most: a longer one is
+/// taken for a cycle.
+const MAX_CHAIN: usize = 256;
+
 impl riskseg_external_device {
+    /// Whether the caller's struct has `enabled_features` (its
+    /// `struct_size` is not the 0.1.0 one).
+    pub fn has_features(&self) -> bool {
+        self.struct_size as usize >= size_of::<riskseg_external_device>()
+    }
+
+    /// Checks that `enabled_features` enables what riskseg needs.
+    ///
+    /// # Safety
+    /// `enabled_features` is NULL or a valid Vulkan `pNext` chain.
+    pub unsafe fn check_features(&self) -> Result<(), Fail> {
+        let (mut storage8, mut sync2) = (false, false);
+        let mut next = self.enabled_features as *const vk::BaseInStructure<'_>;
+        let mut n = 0;
+        while !next.is_null() {
+            n += 1;
+            if n > MAX_CHAIN {
+                return Err(Fail::new(
+                    riskseg_status::InvalidArgument,
+                    format!(
+                        "riskseg_external_device.enabled_features: the chain has more than \
+                         {MAX_CHAIN} structs (a cycle?)"
+                    ),
+                ));
+            }
+            // SAFETY: the caller's contract: every struct of the chain
+            // begins with sType and pNext, and is the struct its sType
+            // names; unaligned reads tolerate any pointer.
+            let base = unsafe { next.read_unaligned() };
+            match base.s_type {
+                vk::StructureType::PHYSICAL_DEVICE_VULKAN_1_2_FEATURES => {
+                    // SAFETY: as above.
+                    let f = unsafe {
+                        (next as *const vk::PhysicalDeviceVulkan12Features<'_>).read_unaligned()
+                    };
+                    storage8 |= f.storage_buffer8_bit_access == vk::TRUE;
+                }
+                vk::StructureType::PHYSICAL_DEVICE_8BIT_STORAGE_FEATURES => {
+                    // SAFETY: as above.
+                    let f = unsafe {
+                        (next as *const vk::PhysicalDevice8BitStorageFeatures<'_>).read_unaligned()
+                    };
+                    storage8 |= f.storage_buffer8_bit_access == vk::TRUE;
+                }
+                vk::StructureType::PHYSICAL_DEVICE_VULKAN_1_3_FEATURES => {
+                    // SAFETY: as above.
+                    let f = unsafe {
+                        (next as *const vk::PhysicalDeviceVulkan13Features<'_>).read_unaligned()
+                    };
+                    sync2 |= f.synchronization2 == vk::TRUE;
+                }
+                vk::StructureType::PHYSICAL_DEVICE_SYNCHRONIZATION_2_FEATURES => {
+                    // SAFETY: as above.
+                    let f = unsafe {
+                        (next as *const vk::PhysicalDeviceSynchronization2Features<'_>)
+                            .read_unaligned()
+                    };
+                    sync2 |= f.synchronization2 == vk::TRUE;
+                }
+                _ => {}
+            }
+            next = base.p_next;
+        }
+        let missing = match (storage8, sync2) {
+            (true, true) => return Ok(()),
+            (false, _) => {
+                "storageBuffer8BitAccess (in VkPhysicalDeviceVulkan12Features or \
+                 VkPhysicalDevice8BitStorageFeatures)"
+            }
+            (true, false) => {
+                "synchronization2 (in VkPhysicalDeviceVulkan13Features, or \
+                 VkPhysicalDeviceSynchronization2Features with VK_KHR_synchronization2)"
+            }
+        };
+        let chain = if self.enabled_features.is_null() {
+            " (riskseg_external_device.enabled_features is NULL: pass the pNext chain given \
+             to vkCreateDevice)"
+        } else {
+            ""
+        };
+        Err(Fail::new(
+            riskseg_status::NoDevice,
+            format!(
+                "the external device was created without {missing}, which riskseg needs; \
+                 enable it in vkCreateDevice{chain}"
+            ),
+        ))
+    }
+
     /// The Rust description, with every handle checked for NULL.
     pub fn to_external(&self) -> Result<crate::ExternalDevice, Fail> {
         use vk::Handle;
@@ -619,8 +755,11 @@ const _: () = assert!(last_is_current::<riskseg_engine_config>());
 impl Versioned for riskseg_external_device {
     const NAME: &'static str = "riskseg_external_device";
     const VERSION: u32 = RISKSEG_EXTERNAL_DEVICE_VERSION;
-    /// riskseg 0.1.0.
-    const SIZES: &'static [usize] = &[size_of::<riskseg_external_device>()];
+    /// riskseg 0.1.0; then `enabled_features`.
+    const SIZES: &'static [usize] = &[
+        size_of::<riskseg_external_device_v1>(),
+        size_of::<riskseg_external_device>(),
+    ];
     const HOW: &'static str = "set struct_size to sizeof(riskseg_external_device) and version to \
                                RISKSEG_EXTERNAL_DEVICE_VERSION";
     fn defaults() -> Self {
@@ -633,6 +772,7 @@ impl Versioned for riskseg_external_device {
             device: std::ptr::null_mut(),
             queue_family: 0,
             queue: std::ptr::null_mut(),
+            enabled_features: std::ptr::null(),
         }
     }
 }

@@ -28,6 +28,19 @@
 
 #include "riskseg.h"
 
+/* riskseg_external_device as riskseg 0.1.0 published it, without
+ * enabled_features: a program built then passes this size. */
+struct external_device_v1 {
+    uint32_t struct_size;
+    uint32_t version;
+    riskseg_pfn_get_instance_proc_addr get_instance_proc_addr;
+    riskseg_vk_instance instance;
+    riskseg_vk_physical_device physical_device;
+    riskseg_vk_device device;
+    uint32_t queue_family;
+    riskseg_vk_queue queue;
+};
+
 /* The header's Vulkan types are vulkan.h's: these convert without casts. */
 _Static_assert(sizeof(riskseg_vk_buffer) == sizeof(VkBuffer), "VkBuffer size");
 _Static_assert(sizeof(riskseg_vk_instance) == sizeof(VkInstance), "VkInstance size");
@@ -53,6 +66,17 @@ static unsigned validation_errors;
             FAIL("%s: VkResult %d", #call, (int)vk_result_);                          \
             goto done;                                                                \
         }                                                                             \
+    } while (0)
+
+#define EXPECT_RS(call, want, needle)                                                 \
+    do {                                                                              \
+        riskseg_status rs_status_ = (call);                                           \
+        if (rs_status_ != (want))                                                     \
+            FAIL("%s: got %s, want %s: %s", #call, riskseg_status_str(rs_status_),    \
+                 riskseg_status_str(want), riskseg_last_error());                     \
+        else if (strstr(riskseg_last_error(), (needle)) == NULL)                      \
+            FAIL("%s: message without \"%s\": %s", #call, (needle),                   \
+                 riskseg_last_error());                                               \
     } while (0)
 
 #define RS(call)                                                                      \
@@ -377,6 +401,80 @@ int main(int argc, char **argv) {
     x.device = dev;
     x.queue_family = family;
     x.queue = queue;
+    x.enabled_features = dci.pNext; /* the features the device was created with */
+
+    /* --- devices without the features riskseg needs are refused --- */
+    {
+        /* through the loader, for any device */
+        PFN_vkGetDeviceQueue get_queue =
+            (PFN_vkGetDeviceQueue)vkGetInstanceProcAddr(instance, "vkGetDeviceQueue");
+        PFN_vkDestroyDevice destroy_device =
+            (PFN_vkDestroyDevice)vkGetInstanceProcAddr(instance, "vkDestroyDevice");
+        VkPhysicalDeviceVulkan12Features only8 = {
+            .sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES,
+            .storageBuffer8BitAccess = VK_TRUE};
+        const void *chains[2] = {NULL, &only8};
+        const char *missing[2] = {"storageBuffer8BitAccess", "synchronization2"};
+        for (int i = 0; i < 2; i++) {
+            VkDeviceCreateInfo bare_info = {.sType = VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO,
+                                            .pNext = chains[i],
+                                            .queueCreateInfoCount = 1,
+                                            .pQueueCreateInfos = &qci};
+            VkDevice bare;
+            VK(vkCreateDevice(pd, &bare_info, NULL, &bare));
+            riskseg_external_device b = x;
+            b.device = bare;
+            get_queue(bare, family, 0, &b.queue);
+            b.enabled_features = bare_info.pNext;
+            riskseg_engine *refused = (riskseg_engine *)&b;
+            EXPECT_RS(riskseg_engine_create_external(&b, &refused), RISKSEG_STATUS_NO_DEVICE,
+                      missing[i]);
+            if (refused != NULL) FAIL("a refused engine is not NULL");
+            destroy_device(bare, NULL);
+        }
+        /* the features in their extension structs count as well, and other
+         * structs are skipped */
+        VkPhysicalDeviceVulkan12Features no8 = {
+            .sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES};
+        VkPhysicalDevice8BitStorageFeatures ext8 = {
+            .sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_8BIT_STORAGE_FEATURES,
+            .pNext = &no8,
+            .storageBuffer8BitAccess = VK_TRUE};
+        riskseg_external_device c = x;
+        riskseg_engine *refused = NULL;
+        c.enabled_features = &ext8;
+        EXPECT_RS(riskseg_engine_create_external(&c, &refused), RISKSEG_STATUS_NO_DEVICE,
+                  "synchronization2");
+        /* a chain that never ends */
+        VkPhysicalDeviceVulkan12Features loop = {
+            .sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES};
+        loop.pNext = &loop;
+        c.enabled_features = &loop;
+        EXPECT_RS(riskseg_engine_create_external(&c, &refused), RISKSEG_STATUS_INVALID_ARGUMENT,
+                  "cycle");
+        /* the same device described by the extension structs: accepted */
+        VkPhysicalDeviceSynchronization2Features ext_sync2 = {
+            .sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SYNCHRONIZATION_2_FEATURES,
+            .synchronization2 = VK_TRUE};
+        ext8.pNext = &ext_sync2;
+        c.enabled_features = &ext8;
+        RS(riskseg_engine_create_external(&c, &refused));
+        RS(riskseg_engine_destroy(refused));
+        /* The 0.1.0 layout has no enabled_features: accepted unchecked. */
+        struct external_device_v1 v1 = {.struct_size = sizeof v1,
+                                        .version = RISKSEG_EXTERNAL_DEVICE_VERSION,
+                                        .get_instance_proc_addr = vkGetInstanceProcAddr,
+                                        .instance = instance,
+                                        .physical_device = pd,
+                                        .device = dev,
+                                        .queue_family = family,
+                                        .queue = queue};
+        riskseg_engine *old = NULL;
+        RS(riskseg_engine_create_external((const riskseg_external_device *)(const void *)&v1,
+                                          &old));
+        RS(riskseg_engine_destroy(old));
+    }
+
     RS(riskseg_engine_create_external(&x, &ext_engine));
     RS(riskseg_engine_create(NULL, &own_engine));
     riskseg_params params;
