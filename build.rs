@@ -11,6 +11,14 @@ use std::{env, fs};
 include!("src/shader_table.rs");
 
 fn main() {
+    // The C library's SONAME: the number is its ABI, which changes only
+    // when programs built against an older header would break
+    // (scripts/install.sh installs it as libriskseg.so.X.Y.Z with this name
+    // as a link, docs/c-api.md).
+    if env::var("CARGO_CFG_TARGET_OS").is_ok_and(|os| os == "linux") {
+        println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,libriskseg.so.0");
+    }
+
     let glsl = Path::new("glsl");
     println!("cargo:rerun-if-changed=glsl");
     println!("cargo:rerun-if-changed=build.rs");

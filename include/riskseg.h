@@ -72,6 +72,22 @@ typedef riskseg_vk_void_function(RISKSEG_VKAPI_PTR *riskseg_pfn_get_instance_pro
 
 
 /**
+ * The major number of the version this header belongs to (`riskseg_version()`
+ * gives the library's at run time).
+ */
+#define RISKSEG_VERSION_MAJOR 0
+
+/**
+ * The minor number of the header's version.
+ */
+#define RISKSEG_VERSION_MINOR 1
+
+/**
+ * The patch number of the header's version.
+ */
+#define RISKSEG_VERSION_PATCH 0
+
+/**
  * The current version of `riskseg_params`.
  */
 #define RISKSEG_PARAMS_VERSION 1

@@ -38,6 +38,7 @@ fn libs() -> Libs {
         let shared = dir.join("libriskseg.so");
         let static_lib = dir.join("libriskseg.a");
         if shared.is_file() && static_lib.is_file() {
+            soname_link(&dir);
             return Libs {
                 dir,
                 shared,
@@ -50,6 +51,35 @@ fn libs() -> Libs {
          list cdylib and staticlib)",
         exe.display()
     );
+}
+
+/// The shared library's SONAME is libriskseg.so.0 (build.rs), which is what
+/// a program linked with -lriskseg asks for at run time: cargo writes only
+/// libriskseg.so, so the build directory gets the link an install makes.
+fn soname_link(dir: &Path) {
+    let link = dir.join("libriskseg.so.0");
+    if std::fs::read_link(&link).is_ok_and(|t| t == Path::new("libriskseg.so")) {
+        return;
+    }
+    // Made aside and renamed over, so a test running at the same time
+    // never sees it missing.
+    let tmp = dir.join(format!("libriskseg.so.0.tmp{}", std::process::id()));
+    let _ = std::fs::remove_file(&tmp);
+    std::os::unix::fs::symlink("libriskseg.so", &tmp).expect("link libriskseg.so.0");
+    std::fs::rename(&tmp, &link).expect("link libriskseg.so.0");
+}
+
+/// `Libs.private` of scripts/riskseg.pc.in: what `rustc --print
+/// native-static-libs` lists for the staticlib (ash opens libvulkan at run
+/// time, so it is not linked).
+fn libs_private() -> Vec<String> {
+    let pc = std::fs::read_to_string(root().join("scripts/riskseg.pc.in"))
+        .expect("scripts/riskseg.pc.in");
+    let line = pc
+        .lines()
+        .find_map(|l| l.strip_prefix("Libs.private:"))
+        .expect("riskseg.pc.in has Libs.private");
+    line.split_whitespace().map(str::to_owned).collect()
 }
 
 /// A fresh scratch directory for one test, under the target directory.
@@ -98,18 +128,8 @@ fn compile_with(sources: &[&str], out: &Path, link: Link, include: &str) -> Path
                 .arg("-lriskseg")
                 .arg(format!("-Wl,-rpath,{}", libs.dir.display()));
         }
-        // What `rustc --print native-static-libs` lists for the staticlib;
-        // ash opens libvulkan at run time, so it is not linked.
         Link::Static => {
-            cmd.arg(&libs.static_lib).args([
-                "-lgcc_s",
-                "-lutil",
-                "-lrt",
-                "-lpthread",
-                "-lm",
-                "-ldl",
-                "-lc",
-            ]);
+            cmd.arg(&libs.static_lib).args(libs_private());
         }
     }
     cmd.args(["-lpthread", "-lm", "-ldl"]);
@@ -700,4 +720,192 @@ fn docs_example_runs() {
     );
     let stdout = String::from_utf8_lossy(&run(command(&exe)).stdout).into_owned();
     assert!(stdout.contains("frame 29:"), "{stdout}");
+}
+
+/// The defined global symbols of an object, archive or (with `-D`) shared
+/// library, as `nm` lists them.
+fn defined_globals(path: &Path, dynamic: bool) -> BTreeSet<String> {
+    let mut cmd = Command::new("nm");
+    if dynamic {
+        cmd.arg("-D");
+    }
+    cmd.args(["-g", "--defined-only"]).arg(path);
+    let out = run(cmd);
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            (f.len() == 3).then(|| f[2].to_owned())
+        })
+        .collect()
+}
+
+/// `pkg-config ARGS riskseg` with the installed tree's .pc, split as a
+/// shell would split it (the output has no quoting).
+fn pkg_config(pc_dir: &Path, args: &[&str]) -> Vec<String> {
+    let mut cmd = Command::new("pkg-config");
+    cmd.env("PKG_CONFIG_PATH", pc_dir)
+        .env_remove("PKG_CONFIG_LIBDIR")
+        .args(args)
+        .arg("riskseg");
+    let out = run(cmd);
+    String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .map(str::to_owned)
+        .collect()
+}
+
+/// scripts/install.sh lays out PREFIX as C users expect it (header, the
+/// versioned shared library with its SONAME links, a static library with
+/// only riskseg_* global, riskseg.pc), and detect.c builds against the
+/// installed tree through pkg-config, shared and static, and runs.
+#[test]
+fn install_and_pkg_config() {
+    let probe = Command::new("pkg-config").arg("--version").output();
+    assert!(
+        probe.is_ok_and(|o| o.status.success()),
+        "pkg-config is not installed (Debian: apt-get install pkg-config; scripts/setup.sh)"
+    );
+    let libs = libs();
+    let dir = scratch("install");
+    let prefix = dir.join("prefix");
+    let mut install = Command::new("bash");
+    install
+        .arg(root().join("scripts/install.sh"))
+        .arg(&prefix)
+        .env("RISKSEG_PREBUILT", &libs.dir);
+    run(install);
+
+    // The layout.
+    let version = env!("CARGO_PKG_VERSION");
+    let lib = prefix.join("lib");
+    let header = std::fs::read(prefix.join("include/riskseg.h")).expect("installed header");
+    assert!(header == std::fs::read(root().join("include/riskseg.h")).expect("header"));
+    let real = format!("libriskseg.so.{version}");
+    assert!(lib.join(&real).is_file(), "no lib/{real}");
+    let link = |name: &str| std::fs::read_link(lib.join(name)).expect(name);
+    assert_eq!(link("libriskseg.so.0"), Path::new(&real));
+    assert_eq!(link("libriskseg.so"), Path::new("libriskseg.so.0"));
+    let objdump = run({
+        let mut c = Command::new("objdump");
+        c.arg("-p").arg(lib.join(&real));
+        c
+    });
+    assert!(
+        String::from_utf8_lossy(&objdump.stdout)
+            .lines()
+            .any(|l| l.split_whitespace().collect::<Vec<_>>() == ["SONAME", "libriskseg.so.0"]),
+        "the shared library's SONAME is not libriskseg.so.0"
+    );
+    let pc = lib.join("pkgconfig");
+    assert!(pc.join("riskseg.pc").is_file());
+    assert_eq!(pkg_config(&pc, &["--modversion"]), [version]);
+
+    // The static library defines no global symbol but riskseg_*, and the
+    // same ones the shared library exports; cargo's has thousands.
+    let installed = defined_globals(&lib.join("libriskseg.a"), false);
+    let foreign: Vec<_> = installed
+        .iter()
+        .filter(|s| !s.starts_with("riskseg_"))
+        .collect();
+    assert!(
+        foreign.is_empty(),
+        "installed libriskseg.a defines {} global symbols besides riskseg_*, e.g. {:?}",
+        foreign.len(),
+        &foreign[..foreign.len().min(5)]
+    );
+    let exported = defined_globals(&lib.join(&real), true);
+    assert_eq!(installed, exported);
+    assert!(installed.contains("riskseg_version"));
+    assert!(defined_globals(&libs.static_lib, false).len() > installed.len() + 100);
+
+    // detect.c through pkg-config, shared and static. For the static link,
+    // a libdir holding only libriskseg.a (next to libriskseg.so the linker
+    // takes the shared one): what `--static` adds must be all it needs.
+    let only_static = dir.join("static-only");
+    std::fs::create_dir_all(&only_static).expect("static-only directory");
+    let _ = std::fs::remove_file(only_static.join("libriskseg.a"));
+    std::os::unix::fs::symlink(lib.join("libriskseg.a"), only_static.join("libriskseg.a"))
+        .expect("link libriskseg.a");
+    let libdir_var = format!("--define-variable=libdir={}", only_static.display());
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let frames = root().join("examples/c/frames.ppm");
+    let mut maps = Vec::new();
+    for (name, flags) in [
+        ("shared", pkg_config(&pc, &["--cflags", "--libs"])),
+        (
+            "static",
+            pkg_config(&pc, &[&libdir_var, "--static", "--cflags", "--libs"]),
+        ),
+    ] {
+        let exe = dir.join(format!("detect-{name}"));
+        let mut build = Command::new(&cc);
+        build
+            .args(["-std=c11", "-Wall", "-Wextra", "-Werror"])
+            .arg(root().join("examples/c/detect.c"))
+            .arg("-o")
+            .arg(&exe)
+            .args(&flags);
+        run(build);
+        let ldd = run({
+            let mut c = Command::new("ldd");
+            c.arg(&exe);
+            c
+        });
+        let needs_shared = String::from_utf8_lossy(&ldd.stdout).contains("libriskseg.so.0");
+        assert_eq!(
+            needs_shared,
+            name == "shared",
+            "{name}: ldd {:?}",
+            ldd.stdout
+        );
+        let out = dir.join(format!("out-{name}"));
+        std::fs::create_dir_all(&out).expect("output directory");
+        let mut cmd = command(&exe);
+        cmd.args(["--bootstrap", "6"]).arg(&frames).arg(&out);
+        if name == "shared" {
+            // Not a system directory: found as an installed library would
+            // be after ldconfig.
+            cmd.env("LD_LIBRARY_PATH", &lib);
+        }
+        let stdout = String::from_utf8_lossy(&run(cmd).stdout).into_owned();
+        assert!(stdout.contains("16 frames written"), "{name}: {stdout}");
+        maps.push(std::fs::read(out.join("prob_015.pgm")).expect("last map"));
+    }
+    assert!(maps[0] == maps[1], "shared and static builds differ");
+}
+
+/// RISKSEG_VERSION_MAJOR/MINOR/PATCH in the header are Cargo.toml's
+/// version, and riskseg_version()'s.
+#[test]
+fn version_macros_match_the_library() {
+    let dir = scratch("version");
+    let src = dir.join("version.c");
+    std::fs::write(
+        &src,
+        "#include <stdio.h>\n#include \"riskseg.h\"\n\
+         int main(void) {\n\
+         printf(\"%d.%d.%d %s\\n\", RISKSEG_VERSION_MAJOR, RISKSEG_VERSION_MINOR,\n\
+         RISKSEG_VERSION_PATCH, riskseg_version());\n\
+         return 0;\n}\n",
+    )
+    .expect("write source");
+    let exe = dir.join("version");
+    let libs = libs();
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let mut build = Command::new(&cc);
+    build
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror"])
+        .arg("-I")
+        .arg(root().join("include"))
+        .arg(&src)
+        .arg("-o")
+        .arg(&exe)
+        .arg(format!("-L{}", libs.dir.display()))
+        .arg("-lriskseg")
+        .arg(format!("-Wl,-rpath,{}", libs.dir.display()));
+    run(build);
+    let out = String::from_utf8_lossy(&run(command(&exe)).stdout).into_owned();
+    let v = env!("CARGO_PKG_VERSION");
+    assert_eq!(out.trim(), format!("{v} {v}"));
 }

@@ -15,9 +15,9 @@
  * A PPM file may hold several binary (P6) images back to back; all must
  * have the size of the first. examples/c/frames.ppm is a small fixture.
  *
- * Build (from the repository root, after cargo build --release):
- *   cc -Iinclude examples/c/detect.c -Ltarget/release -lriskseg \
- *      -Wl,-rpath,$PWD/target/release -o detect
+ * Build against an installed riskseg (scripts/install.sh PREFIX):
+ *   cc examples/c/detect.c $(pkg-config --cflags --libs riskseg) -o detect
+ * or in the build tree (docs/c-api.md, "Building and linking").
  */
 
 #include <errno.h>

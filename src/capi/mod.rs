@@ -108,6 +108,34 @@ unsafe fn put<T>(ptr: *mut T, value: T, what: &str) -> Result<(), Fail> {
     Ok(())
 }
 
+/// The major number of the version this header belongs to (`riskseg_version()`
+/// gives the library's at run time).
+pub const RISKSEG_VERSION_MAJOR: u32 = 0;
+/// The minor number of the header's version.
+pub const RISKSEG_VERSION_MINOR: u32 = 1;
+/// The patch number of the header's version.
+pub const RISKSEG_VERSION_PATCH: u32 = 0;
+
+/// A decimal number as cargo gives it in `CARGO_PKG_VERSION_*`.
+const fn decimal(s: &str) -> u32 {
+    let b = s.as_bytes();
+    let mut i = 0;
+    let mut n = 0u32;
+    while i < b.len() {
+        n = n * 10 + (b[i] - b'0') as u32;
+        i += 1;
+    }
+    n
+}
+
+// The header's macros are literals (cbindgen cannot evaluate env!), so the
+// build fails when Cargo.toml's version moves without them.
+const _: () = {
+    assert!(RISKSEG_VERSION_MAJOR == decimal(env!("CARGO_PKG_VERSION_MAJOR")));
+    assert!(RISKSEG_VERSION_MINOR == decimal(env!("CARGO_PKG_VERSION_MINOR")));
+    assert!(RISKSEG_VERSION_PATCH == decimal(env!("CARGO_PKG_VERSION_PATCH")));
+};
+
 /// The library version, e.g. "0.1.0". Static; never NULL.
 ///
 /// Thread-safe.
