@@ -66,9 +66,25 @@ typedef struct VkBuffer_T *riskseg_vk_buffer;
 #else
 typedef uint64_t riskseg_vk_buffer;
 #endif
+/* Function types with C language linkage in C++, as vulkan.h's are. */
+#ifdef __cplusplus
+extern "C" {
+#endif
 typedef void(RISKSEG_VKAPI_PTR *riskseg_vk_void_function)(void);
 typedef riskseg_vk_void_function(RISKSEG_VKAPI_PTR *riskseg_pfn_get_instance_proc_addr)(
     riskseg_vk_instance instance, const char *name);
+#ifdef __cplusplus
+}
+#endif
+
+/**
+ * p(obstacle) reported in `float` output for a pixel marked known in
+ * `riskseg_frame.known_mask`: outside [0, 1], so "known" (e.g. the
+ * robot itself) is told apart from "free" and "obstacle". `uint8_t`
+ * output has no spare value and writes 0 there: the mask tells them apart.
+ * A `float` constant (cbindgen would write the double -1.0).
+ */
+#define RISKSEG_KNOWN (-1.0f)
 
 
 /**
@@ -111,14 +127,6 @@ typedef riskseg_vk_void_function(RISKSEG_VKAPI_PTR *riskseg_pfn_get_instance_pro
  * The current version of `riskseg_frame_info`.
  */
 #define RISKSEG_FRAME_INFO_VERSION 1
-
-/**
- * p(obstacle) reported in `float` output for a pixel marked known in
- * `riskseg_frame.known_mask`: outside [0, 1], so "known" (e.g. the
- * robot itself) is told apart from "free" and "obstacle". `uint8_t`
- * output has no spare value and writes 0 there: the mask tells them apart.
- */
-#define RISKSEG_KNOWN -1.0
 
 /**
  * What every riskseg call returns. `RISKSEG_STATUS_OK` is 0; every other
@@ -345,11 +353,11 @@ typedef struct riskseg_params {
      */
     uint32_t k_max;
     /**
-     * Weight of the statistical term, > 0.
+     * Weight of the statistical term in (0, 1e6].
      */
     float w_stat;
     /**
-     * Weight of the spatial term, >= 0.
+     * Weight of the spatial term in [0, 1e6].
      */
     float w_spat;
     /**
@@ -361,23 +369,24 @@ typedef struct riskseg_params {
      */
     float t0;
     /**
-     * Parzen window width in color levels, (0, 255].
+     * Parzen window width in color levels in (0, 255].
      */
     float sigma;
     /**
-     * Novelty mass of a never-seen color, > 0.
+     * Novelty mass of a never-seen color in (0, 1e6].
      */
     float novelty;
     /**
-     * Replacement threshold on p(background), [0, 1].
+     * Replacement threshold on p(background) in [0, 1].
      */
     float theta_replace;
     /**
-     * Frames learned traditionally at the start of a stream.
+     * Frames learned traditionally at the start of a stream,
+     * 0..=4294967295 (any).
      */
     uint32_t bootstrap_frames;
     /**
-     * Weight of prototypes created during bootstrap, [0, 1].
+     * Weight of prototypes created during bootstrap in [0, 1].
      */
     float bootstrap_weight;
     /**
@@ -809,7 +818,7 @@ enum riskseg_status riskseg_stream_destroy(struct riskseg_stream *stream);
  * NULL or writable for `(height - 1) * out_stride + width * sizeof(type)`
  * bytes; `timings` is NULL or writable.
  */
-enum riskseg_status riskseg_stream_process(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_process(struct riskseg_stream *stream,
                                            const void *pixels,
                                            size_t stride_bytes,
                                            riskseg_pixel_format format,
@@ -860,7 +869,7 @@ enum riskseg_status riskseg_stream_process_n(struct riskseg_stream *stream,
  * # Safety
  * As `riskseg_stream_process` for `stream` and `pixels`.
  */
-enum riskseg_status riskseg_stream_submit(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_submit(struct riskseg_stream *stream,
                                           const void *pixels,
                                           size_t stride_bytes,
                                           riskseg_pixel_format format);
@@ -891,7 +900,7 @@ enum riskseg_status riskseg_stream_submit_n(struct riskseg_stream *stream,
  * # Safety
  * `stream` is a live stream; `done` is NULL or writable.
  */
-enum riskseg_status riskseg_stream_poll(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_poll(struct riskseg_stream *stream,
                                         bool *done);
 
 /**
@@ -905,7 +914,7 @@ enum riskseg_status riskseg_stream_poll(const struct riskseg_stream *stream,
  * # Safety
  * As `riskseg_stream_process` for `stream`, `out` and `timings`.
  */
-enum riskseg_status riskseg_stream_wait(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_wait(struct riskseg_stream *stream,
                                         void *out,
                                         size_t out_stride,
                                         riskseg_output_type out_type,
@@ -979,7 +988,7 @@ enum riskseg_status riskseg_stream_wait_n(struct riskseg_stream *stream,
  * `stream` is a live stream of an engine on the device that `cmd`,
  * `input` and `output` belong to; the buffers are large enough.
  */
-enum riskseg_status riskseg_stream_record(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_record(struct riskseg_stream *stream,
                                           riskseg_vk_command_buffer cmd,
                                           riskseg_vk_buffer input,
                                           uint64_t input_offset,
@@ -1042,7 +1051,7 @@ enum riskseg_status riskseg_frame_init(struct riskseg_frame *frame,
  * whose `data` is readable as `riskseg_stream_process`'s `pixels` and
  * whose `known_mask` is NULL or readable for `width * height` bytes.
  */
-enum riskseg_status riskseg_stream_submit2(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_submit2(struct riskseg_stream *stream,
                                            const struct riskseg_frame *frame);
 
 /**
@@ -1058,7 +1067,7 @@ enum riskseg_status riskseg_stream_submit2(const struct riskseg_stream *stream,
  * As `riskseg_stream_wait` for `stream` and `out`; `info` is NULL or a
  * writable `riskseg_frame_info` with its first two fields set.
  */
-enum riskseg_status riskseg_stream_wait2(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_wait2(struct riskseg_stream *stream,
                                          void *out,
                                          size_t out_stride,
                                          riskseg_output_type out_type,
@@ -1105,7 +1114,7 @@ enum riskseg_status riskseg_engine_process_batch(const struct riskseg_engine *en
  * # Safety
  * `stream` is a live stream; `path` is NULL or a NUL-terminated string.
  */
-enum riskseg_status riskseg_stream_save_model(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_save_model(struct riskseg_stream *stream,
                                               const char *path);
 
 /**
@@ -1123,7 +1132,7 @@ enum riskseg_status riskseg_stream_save_model(const struct riskseg_stream *strea
  * # Safety
  * `stream` is a live stream; `path` is NULL or a NUL-terminated string.
  */
-enum riskseg_status riskseg_stream_load_model(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_load_model(struct riskseg_stream *stream,
                                               const char *path);
 
 #ifdef __cplusplus

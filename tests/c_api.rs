@@ -909,3 +909,169 @@ fn version_macros_match_the_library() {
     let v = env!("CARGO_PKG_VERSION");
     assert_eq!(out.trim(), format!("{v} {v}"));
 }
+
+/// The fields of `riskseg_params` in the header: (C type, name, doc text).
+fn header_params_fields() -> Vec<(String, String, String)> {
+    let header = std::fs::read_to_string(root().join("include/riskseg.h")).expect("header");
+    let body = header
+        .split("typedef struct riskseg_params {")
+        .nth(1)
+        .and_then(|s| s.split("} riskseg_params;").next())
+        .expect("riskseg_params in the header");
+    let mut fields = Vec::new();
+    let mut doc = String::new();
+    for line in body.lines().map(str::trim) {
+        if let Some(text) = line.strip_prefix("* ").or_else(|| line.strip_prefix("/**")) {
+            doc.push_str(text);
+            doc.push(' ');
+        } else if let Some(decl) = line.strip_suffix(';') {
+            let (ty, name) = decl.rsplit_once(' ').expect("a field");
+            fields.push((ty.to_owned(), name.to_owned(), std::mem::take(&mut doc)));
+        }
+    }
+    fields
+}
+
+/// Every numeric field of riskseg_params states both ends of its range in
+/// the header, and they are the ends `riskseg_stream_create` checks: the
+/// bound itself is accepted when inclusive and refused when exclusive, and
+/// the nearest value past it is refused.
+#[test]
+fn header_params_ranges_are_the_checked_ones() {
+    let mut checked = 0;
+    for (ty, name, doc) in header_params_fields() {
+        if name == "struct_size" || name == "version" || ty.starts_with("riskseg_") {
+            continue;
+        }
+        let accepts = |value: &str| {
+            let mut p = Params::default();
+            p.set(&name, value)
+                .unwrap_or_else(|e| panic!("{name}={value}: {e}"));
+            p.validate().is_ok()
+        };
+        match ty.as_str() {
+            "uint32_t" => {
+                // "lo..=hi"
+                let range = doc
+                    .split_whitespace()
+                    .find(|w| w.contains("..="))
+                    .unwrap_or_else(|| panic!("{name}: no lo..=hi range in `{doc}`"));
+                let range = range.trim_end_matches([',', '.', ')']);
+                let (lo, hi) = range.split_once("..=").expect("lo..=hi");
+                let (lo, hi): (u32, u32) = (lo.parse().expect("lo"), hi.parse().expect("hi"));
+                assert!(accepts(&lo.to_string()), "{name}: {lo} refused");
+                assert!(accepts(&hi.to_string()), "{name}: {hi} refused");
+                if lo > 0 {
+                    assert!(
+                        !accepts(&(lo - 1).to_string()),
+                        "{name}: {} accepted",
+                        lo - 1
+                    );
+                }
+                if hi < u32::MAX {
+                    assert!(
+                        !accepts(&(hi + 1).to_string()),
+                        "{name}: {} accepted",
+                        hi + 1
+                    );
+                }
+            }
+            "float" => {
+                // The first "[lo, hi]", "(lo, hi]", ... with two numbers.
+                let parse = |s: &str| s.trim().replace('−', "-").parse::<f32>().ok();
+                let (open_lo, lo, hi, open_hi) = doc
+                    .match_indices(['[', '('])
+                    .find_map(|(start, open)| {
+                        let end = start + doc[start..].find([']', ')'])?;
+                        let (lo, hi) = doc[start + 1..end].split_once(',')?;
+                        Some((open == "(", parse(lo)?, parse(hi)?, &doc[end..=end] == ")"))
+                    })
+                    .unwrap_or_else(|| panic!("{name}: no interval in `{doc}`"));
+                let next_up = |v: f32| {
+                    if v == 0.0 {
+                        f32::from_bits(1)
+                    } else if v > 0.0 {
+                        f32::from_bits(v.to_bits() + 1)
+                    } else {
+                        f32::from_bits(v.to_bits() - 1)
+                    }
+                };
+                let next_down = |v: f32| -next_up(-v);
+                assert_eq!(accepts(&lo.to_string()), !open_lo, "{name}: at {lo}");
+                assert_eq!(accepts(&hi.to_string()), !open_hi, "{name}: at {hi}");
+                assert!(!accepts(&next_down(lo).to_string()), "{name}: below {lo}");
+                assert!(!accepts(&next_up(hi).to_string()), "{name}: above {hi}");
+            }
+            other => panic!("{name}: unexpected type {other}"),
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 16, "numeric fields of riskseg_params");
+}
+
+/// The frame-info snippet of docs/c-api.md ("Known pixels") compiles as
+/// strictly as the tests' own C code.
+#[test]
+fn docs_frame_info_snippet_compiles() {
+    let doc = std::fs::read_to_string(root().join("docs/c-api.md")).expect("docs/c-api.md");
+    let section = doc
+        .split("## Known pixels and capture timestamps")
+        .nth(1)
+        .expect("docs/c-api.md has the known-pixels section");
+    let code = section
+        .split("```c\n")
+        .nth(1)
+        .and_then(|s| s.split("\n```").next())
+        .expect("a ```c block");
+    assert!(code.contains("riskseg_frame_info info"), "{code}");
+    let dir = scratch("docs-snippet");
+    let src = dir.join("snippet.c");
+    std::fs::write(
+        &src,
+        format!(
+            "#include <stdint.h>\n#include \"riskseg.h\"\n\
+             void snippet(riskseg_stream *stream, const void *pixels, size_t pixels_bytes,\n\
+             size_t stride, const uint8_t *robot_mask, uint64_t capture_ns, float *out,\n\
+             uint32_t width, uint32_t height);\n\
+             void snippet(riskseg_stream *stream, const void *pixels, size_t pixels_bytes,\n\
+             size_t stride, const uint8_t *robot_mask, uint64_t capture_ns, float *out,\n\
+             uint32_t width, uint32_t height) {{\n{code}\n}}\n"
+        ),
+    )
+    .expect("write snippet");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let out = Command::new(&cc)
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only"])
+        .arg("-I")
+        .arg(root().join("include"))
+        .arg(&src)
+        .output()
+        .expect("run the C compiler");
+    assert!(
+        out.status.success(),
+        "{}\n{code}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The hand-written function-pointer typedefs are inside `extern "C"`, so
+/// in C++ they are function types of C language linkage like vulkan.h's.
+#[test]
+fn header_function_pointer_typedefs_have_c_linkage() {
+    let header = std::fs::read_to_string(root().join("include/riskseg.h")).expect("header");
+    for name in [
+        "riskseg_vk_void_function)",
+        "riskseg_pfn_get_instance_proc_addr)",
+    ] {
+        let at = header
+            .find(name)
+            .unwrap_or_else(|| panic!("{name} not in the header"));
+        let before = &header[..at];
+        let open = before.rfind("extern \"C\" {");
+        let close = before.rfind('}');
+        assert!(
+            open.is_some_and(|o| close.map_or(true, |c| c < o)),
+            "{name} is declared outside extern \"C\""
+        );
+    }
+}

@@ -60,7 +60,7 @@ pub unsafe extern "C" fn riskseg_frame_default(frame: *mut riskseg_frame) -> ris
 /// whose `known_mask` is NULL or readable for `width * height` bytes.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_submit2(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     frame: *const riskseg_frame,
 ) -> riskseg_status {
     guard(|| {
@@ -87,7 +87,7 @@ pub unsafe extern "C" fn riskseg_stream_submit2(
 /// writable `riskseg_frame_info` with its first two fields set.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_wait2(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     out: *mut c_void,
     out_stride: usize,
     out_type: RawOutputType,

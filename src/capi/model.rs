@@ -47,7 +47,7 @@ unsafe fn c_path<'a>(path: *const c_char) -> Result<&'a Path, Fail> {
 /// `stream` is a live stream; `path` is NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_save_model(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     path: *const c_char,
 ) -> riskseg_status {
     guard(|| {
@@ -75,7 +75,7 @@ pub unsafe extern "C" fn riskseg_stream_save_model(
 /// `stream` is a live stream; `path` is NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_load_model(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     path: *const c_char,
 ) -> riskseg_status {
     guard(|| {

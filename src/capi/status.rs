@@ -113,7 +113,9 @@ impl riskseg_status {
             riskseg_status::InvalidParam => c"a parameter is out of range",
             riskseg_status::StructVersion => c"unknown struct size or version",
             riskseg_status::InvalidFrameSize => c"invalid frame size",
-            riskseg_status::InvalidStride => c"row stride smaller than a row",
+            riskseg_status::InvalidStride => {
+                c"row stride smaller than a row, or so large that the frame's extent overflows"
+            }
             riskseg_status::UnsupportedFormat => c"unsupported format or enum value",
             riskseg_status::InvalidArgument => c"invalid argument",
             riskseg_status::Busy => c"frames in flight prevent it: wait first",

@@ -102,7 +102,7 @@ pub unsafe extern "C" fn riskseg_stream_destroy(stream: *mut riskseg_stream) -> 
 /// bytes; `timings` is NULL or writable.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_process(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     pixels: *const c_void,
     stride_bytes: usize,
     format: RawPixelFormat,
@@ -174,7 +174,7 @@ type Out = (*mut c_void, Option<usize>, usize, RawOutputType);
 /// # Safety
 /// As `riskseg_stream_process_n`, with the byte counts where given.
 unsafe fn process(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     (pixels, pixels_bytes, stride_bytes, format): In,
     (out, out_bytes, out_stride, out_type): Out,
     timings: *mut riskseg_timings,
@@ -217,7 +217,7 @@ unsafe fn process(
 /// As `riskseg_stream_process` for `stream` and `pixels`.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_submit(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     pixels: *const c_void,
     stride_bytes: usize,
     format: RawPixelFormat,
@@ -256,7 +256,7 @@ pub unsafe extern "C" fn riskseg_stream_submit_n(
 /// # Safety
 /// As `riskseg_stream_submit_n`, with the byte count where given.
 unsafe fn submit(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     (pixels, pixels_bytes, stride_bytes, format): In,
 ) -> Result<(), Fail> {
     // SAFETY: the caller's contract.
@@ -286,7 +286,7 @@ unsafe fn submit(
 /// `stream` is a live stream; `done` is NULL or writable.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_poll(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     done: *mut bool,
 ) -> riskseg_status {
     guard(|| {
@@ -312,7 +312,7 @@ pub unsafe extern "C" fn riskseg_stream_poll(
 /// As `riskseg_stream_process` for `stream`, `out` and `timings`.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_wait(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     out: *mut c_void,
     out_stride: usize,
     out_type: RawOutputType,
@@ -360,7 +360,7 @@ pub unsafe extern "C" fn riskseg_stream_wait_n(
 /// # Safety
 /// As `riskseg_stream_wait_n`, with the byte count where given.
 unsafe fn wait(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     (out, out_bytes, out_stride, out_type): Out,
     timings: *mut riskseg_timings,
 ) -> Result<(), Fail> {
@@ -424,7 +424,7 @@ unsafe fn wait(
 /// `input` and `output` belong to; the buffers are large enough.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_stream_record(
-    stream: *const riskseg_stream,
+    stream: *mut riskseg_stream,
     cmd: riskseg_vk_command_buffer,
     input: riskseg_vk_buffer,
     input_offset: u64,

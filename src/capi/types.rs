@@ -25,6 +25,7 @@ pub const RISKSEG_FRAME_INFO_VERSION: u32 = 1;
 /// `riskseg_frame.known_mask`: outside [0, 1], so "known" (e.g. the
 /// robot itself) is told apart from "free" and "obstacle". `uint8_t`
 /// output has no spare value and writes 0 there: the mask tells them apart.
+/// (The header declares it by hand, as `(-1.0f)`: see cbindgen.toml.)
 pub const RISKSEG_KNOWN: f32 = -1.0;
 const _: () = assert!(RISKSEG_KNOWN == crate::KNOWN);
 
@@ -115,23 +116,24 @@ pub struct riskseg_params {
     pub w_init: f32,
     /// Annealing steps, 0..=1000 (0: no spatial coherence).
     pub k_max: u32,
-    /// Weight of the statistical term, > 0.
+    /// Weight of the statistical term in (0, 1e6].
     pub w_stat: f32,
-    /// Weight of the spatial term, >= 0.
+    /// Weight of the spatial term in [0, 1e6].
     pub w_spat: f32,
     /// Edge threshold in [0, 1].
     pub theta_edge: f32,
     /// Start temperature in (0, 1].
     pub t0: f32,
-    /// Parzen window width in color levels, (0, 255].
+    /// Parzen window width in color levels in (0, 255].
     pub sigma: f32,
-    /// Novelty mass of a never-seen color, > 0.
+    /// Novelty mass of a never-seen color in (0, 1e6].
     pub novelty: f32,
-    /// Replacement threshold on p(background), [0, 1].
+    /// Replacement threshold on p(background) in [0, 1].
     pub theta_replace: f32,
-    /// Frames learned traditionally at the start of a stream.
+    /// Frames learned traditionally at the start of a stream,
+    /// 0..=4294967295 (any).
     pub bootstrap_frames: u32,
-    /// Weight of prototypes created during bootstrap, [0, 1].
+    /// Weight of prototypes created during bootstrap in [0, 1].
     pub bootstrap_weight: f32,
     /// Eviction rule.
     pub criterion: RawCriterion,

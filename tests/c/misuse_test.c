@@ -47,6 +47,40 @@ static void check_(int cond, const char *what, int line) {
 
 enum { W = 13, H = 7 };
 
+/* The header's types. Calls that change a stream take a non-const
+ * riskseg_stream, queries a const one: each initialization is an error
+ * (-Werror=incompatible-pointer-types) when the header says otherwise. */
+static riskseg_status (*const changes[])(riskseg_stream *, const void *, size_t,
+                                         riskseg_pixel_format) = {riskseg_stream_submit};
+static riskseg_status (*const polls)(riskseg_stream *, bool *) = riskseg_stream_poll;
+static riskseg_status (*const waits)(riskseg_stream *, void *, size_t, riskseg_output_type,
+                                     riskseg_timings *) = riskseg_stream_wait;
+static riskseg_status (*const submits2)(riskseg_stream *, const riskseg_frame *) =
+    riskseg_stream_submit2;
+static riskseg_status (*const records)(riskseg_stream *, riskseg_vk_command_buffer,
+                                       riskseg_vk_buffer, uint64_t, riskseg_vk_buffer,
+                                       uint64_t) = riskseg_stream_record;
+static riskseg_status (*const saves)(riskseg_stream *, const char *) = riskseg_stream_save_model;
+static riskseg_status (*const loads)(riskseg_stream *, const char *) = riskseg_stream_load_model;
+static riskseg_status (*const timings)(riskseg_stream *, bool) = riskseg_stream_set_timings;
+static riskseg_status (*const queries)(const riskseg_stream *, uint64_t *) =
+    riskseg_stream_frame_index;
+static riskseg_status (*const names)(const riskseg_engine *, const char **) =
+    riskseg_engine_device_name;
+/* RISKSEG_KNOWN is a float, compared with float output without promotion. */
+_Static_assert(_Generic(RISKSEG_KNOWN, float: 1, default: 0), "RISKSEG_KNOWN is a float");
+
+static void check_header_types(void) {
+    float p = RISKSEG_KNOWN;
+    CHECK(p == -1.0f);
+    CHECK(changes[0] != NULL && polls != NULL && waits != NULL && submits2 != NULL &&
+          records != NULL && saves != NULL && loads != NULL && timings != NULL &&
+          queries != NULL && names != NULL);
+    /* the status string covers both causes */
+    CHECK(strstr(riskseg_status_str(RISKSEG_STATUS_INVALID_STRIDE), "smaller than a row") != NULL);
+    CHECK(strstr(riskseg_status_str(RISKSEG_STATUS_INVALID_STRIDE), "overflow") != NULL);
+}
+
 static riskseg_engine *engine;
 static int rounds = 50, engine_rounds = 2;
 
@@ -223,6 +257,36 @@ static void check_buffer_lengths(void) {
     OK(riskseg_stream_destroy(s));
 }
 
+/* The first frame of a stream reports p(obstacle) = 1 at every pixel: the
+ * model is empty (docs/c-api.md, "The first frame"). */
+static void check_first_frame(void) {
+    static unsigned char rgb[W * H * 3];
+    static float p[W * H];
+    static unsigned char p8[W * H];
+    riskseg_stream *s = NULL, *s8 = NULL;
+    for (size_t i = 0; i < sizeof rgb; i++) rgb[i] = (unsigned char)(i * 37u % 251u);
+    OK(riskseg_stream_create(engine, W, H, NULL, &s));
+    OK(riskseg_stream_create(engine, W, H, NULL, &s8));
+    OK(riskseg_stream_process_n(s, rgb, sizeof rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8, p, sizeof p,
+                                W * 4, RISKSEG_OUTPUT_TYPE_F32, NULL));
+    OK(riskseg_stream_process_n(s8, rgb, sizeof rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8, p8,
+                                sizeof p8, W, RISKSEG_OUTPUT_TYPE_U8, NULL));
+    unsigned ones = 0, full = 0;
+    for (unsigned i = 0; i < W * H; i++) {
+        ones += p[i] == 1.0f;
+        full += p8[i] == 255;
+    }
+    CHECK(ones == W * H && full == W * H);
+    /* the second frame of the unchanged scene is background */
+    OK(riskseg_stream_process_n(s, rgb, sizeof rgb, W * 3, RISKSEG_PIXEL_FORMAT_RGB8, p, sizeof p,
+                                W * 4, RISKSEG_OUTPUT_TYPE_F32, NULL));
+    float most = 0.0f;
+    for (unsigned i = 0; i < W * H; i++) most = p[i] > most ? p[i] : most;
+    CHECK(most < 0.01f);
+    OK(riskseg_stream_destroy(s8));
+    OK(riskseg_stream_destroy(s));
+}
+
 int main(int argc, char **argv) {
     if (argc == 2 && !strcmp(argv[1], "--quick")) {
         rounds = 4;
@@ -232,9 +296,11 @@ int main(int argc, char **argv) {
         return 2;
     }
     OK(riskseg_engine_create(NULL, &engine));
+    check_header_types();
     if (engine != NULL) {
         check_stale_handles();
         check_buffer_lengths();
+        check_first_frame();
         OK(riskseg_engine_destroy(engine));
     }
     for (int i = 0; i < NCODES; i++)
