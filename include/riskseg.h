@@ -496,9 +496,10 @@ typedef struct riskseg_external_device {
      * `VkPhysicalDeviceSynchronization2Features` (`synchronization2`), and
      * skips every other struct; NULL is a chain that enables nothing.
      * Either feature missing is `RISKSEG_STATUS_NO_DEVICE`, before any
-     * Vulkan call. Added after riskseg 0.1.0: with the 0.1.0 struct size
-     * the library cannot know the features, and checks none (a device
-     * without them then fails at the first frame, as invalid usage).
+     * Vulkan call. Added after the first published header: with the first
+     * struct size the library cannot know the features, and checks none
+     * (a device without them then fails at the first frame, as invalid
+     * usage).
      */
     const void *enabled_features;
 } riskseg_external_device;
@@ -586,9 +587,9 @@ typedef struct riskseg_frame {
      * The size in bytes of the buffer at `data`: at least the frame's
      * extent, `(height - 1) * stride_bytes + width * bytes_per_pixel`,
      * else the frame is refused with `RISKSEG_STATUS_INVALID_ARGUMENT`
-     * (0, the default, is always refused). Added after riskseg 0.1.0: a
-     * `riskseg_frame` of the 0.1.0 layout has neither byte count, and its
-     * buffers are not checked.
+     * (0, the default, is always refused). Added after the first
+     * published header: a `riskseg_frame` of the first layout has neither
+     * byte count, and its buffers are not checked.
      */
     size_t data_bytes;
     /**
@@ -712,7 +713,7 @@ enum riskseg_status riskseg_engine_create(const struct riskseg_engine_config *co
  * supports compute. `device->enabled_features` says which features the
  * device was created with (pass `VkDeviceCreateInfo.pNext`); without
  * either feature the call gives `RISKSEG_STATUS_NO_DEVICE` (a
- * `riskseg_external_device` of riskseg 0.1.0's size has no
+ * `riskseg_external_device` of the first published size has no
  * `enabled_features`, and then nothing is checked). riskseg submits to
  * `queue` only in `riskseg_stream_create`, `riskseg_stream_process` (and
  * `_n`), `riskseg_stream_submit` (and `_n`), `riskseg_stream_submit2`,

@@ -96,7 +96,7 @@ pub unsafe extern "C" fn riskseg_engine_create(
 /// supports compute. `device->enabled_features` says which features the
 /// device was created with (pass `VkDeviceCreateInfo.pNext`); without
 /// either feature the call gives `RISKSEG_STATUS_NO_DEVICE` (a
-/// `riskseg_external_device` of riskseg 0.1.0's size has no
+/// `riskseg_external_device` of the first published size has no
 /// `enabled_features`, and then nothing is checked). riskseg submits to
 /// `queue` only in `riskseg_stream_create`, `riskseg_stream_process` (and
 /// `_n`), `riskseg_stream_submit` (and `_n`), `riskseg_stream_submit2`,

@@ -356,13 +356,14 @@ pub struct riskseg_external_device {
     /// `VkPhysicalDeviceSynchronization2Features` (`synchronization2`), and
     /// skips every other struct; NULL is a chain that enables nothing.
     /// Either feature missing is `RISKSEG_STATUS_NO_DEVICE`, before any
-    /// Vulkan call. Added after riskseg 0.1.0: with the 0.1.0 struct size
-    /// the library cannot know the features, and checks none (a device
-    /// without them then fails at the first frame, as invalid usage).
+    /// Vulkan call. Added after the first published header: with the first
+    /// struct size the library cannot know the features, and checks none
+    /// (a device without them then fails at the first frame, as invalid
+    /// usage).
     pub enabled_features: *const c_void,
 }
 
-/// `riskseg_external_device` as riskseg 0.1.0 published it, for its size:
+/// `riskseg_external_device` as first published (commit 0ddfc0d), for its size:
 /// the fields up to `queue`.
 #[repr(C)]
 #[derive(Clone, Copy)]
@@ -398,7 +399,7 @@ const MAX_CHAIN: usize = 256;
 
 impl riskseg_external_device {
     /// Whether the caller's struct has `enabled_features` (its
-    /// `struct_size` is not the 0.1.0 one).
+    /// `struct_size` is not the first published one).
     pub fn has_features(&self) -> bool {
         self.struct_size as usize >= size_of::<riskseg_external_device>()
     }
@@ -595,9 +596,9 @@ pub struct riskseg_frame {
     /// The size in bytes of the buffer at `data`: at least the frame's
     /// extent, `(height - 1) * stride_bytes + width * bytes_per_pixel`,
     /// else the frame is refused with `RISKSEG_STATUS_INVALID_ARGUMENT`
-    /// (0, the default, is always refused). Added after riskseg 0.1.0: a
-    /// `riskseg_frame` of the 0.1.0 layout has neither byte count, and its
-    /// buffers are not checked.
+    /// (0, the default, is always refused). Added after the first
+    /// published header: a `riskseg_frame` of the first layout has neither
+    /// byte count, and its buffers are not checked.
     pub data_bytes: usize,
     /// The size in bytes of the buffer at `known_mask` when it is not
     /// NULL: at least `width * height`, else the frame is refused with
@@ -605,7 +606,7 @@ pub struct riskseg_frame {
     pub known_mask_bytes: usize,
 }
 
-/// `riskseg_frame` as riskseg 0.1.0 published it, for its size: the
+/// `riskseg_frame` as first published (commit 0ddfc0d), for its size: the
 /// fields up to `timestamp_ns`.
 #[repr(C)]
 #[derive(Clone, Copy)]
@@ -648,7 +649,7 @@ impl riskseg_frame {
     }
 
     /// Whether the caller's struct has `data_bytes` and
-    /// `known_mask_bytes` (its `struct_size` is not the 0.1.0 one).
+    /// `known_mask_bytes` (its `struct_size` is not the first published one).
     pub fn has_lengths(&self) -> bool {
         self.struct_size as usize >= size_of::<riskseg_frame>()
     }
@@ -733,7 +734,7 @@ const fn last_is_current<T: Versioned>() -> bool {
 impl Versioned for riskseg_params {
     const NAME: &'static str = "riskseg_params";
     const VERSION: u32 = RISKSEG_PARAMS_VERSION;
-    /// riskseg 0.1.0.
+    /// The first published header (commit 0ddfc0d).
     const SIZES: &'static [usize] = &[size_of::<riskseg_params>()];
     const HOW: &'static str = "fill it with riskseg_params_default";
     fn defaults() -> Self {
@@ -745,7 +746,7 @@ const _: () = assert!(last_is_current::<riskseg_params>());
 impl Versioned for riskseg_engine_config {
     const NAME: &'static str = "riskseg_engine_config";
     const VERSION: u32 = RISKSEG_ENGINE_CONFIG_VERSION;
-    /// riskseg 0.1.0.
+    /// The first published header (commit 0ddfc0d).
     const SIZES: &'static [usize] = &[size_of::<riskseg_engine_config>()];
     const HOW: &'static str = "fill it with riskseg_engine_config_default";
     fn defaults() -> Self {
@@ -757,7 +758,7 @@ const _: () = assert!(last_is_current::<riskseg_engine_config>());
 impl Versioned for riskseg_external_device {
     const NAME: &'static str = "riskseg_external_device";
     const VERSION: u32 = RISKSEG_EXTERNAL_DEVICE_VERSION;
-    /// riskseg 0.1.0; then `enabled_features`.
+    /// The first published header (commit 0ddfc0d); then `enabled_features`.
     const SIZES: &'static [usize] = &[
         size_of::<riskseg_external_device_v1>(),
         size_of::<riskseg_external_device>(),
@@ -783,7 +784,8 @@ const _: () = assert!(last_is_current::<riskseg_external_device>());
 impl Versioned for riskseg_frame {
     const NAME: &'static str = "riskseg_frame";
     const VERSION: u32 = RISKSEG_FRAME_VERSION;
-    /// riskseg 0.1.0; then `data_bytes` and `known_mask_bytes`.
+    /// The first published header (commit 0ddfc0d); then `data_bytes` and
+    /// `known_mask_bytes`.
     const SIZES: &'static [usize] = &[size_of::<riskseg_frame_v1>(), size_of::<riskseg_frame>()];
     const HOW: &'static str = "fill it with riskseg_frame_default";
     fn defaults() -> Self {
@@ -795,7 +797,7 @@ const _: () = assert!(last_is_current::<riskseg_frame>());
 impl Versioned for riskseg_frame_info {
     const NAME: &'static str = "riskseg_frame_info";
     const VERSION: u32 = RISKSEG_FRAME_INFO_VERSION;
-    /// riskseg 0.1.0.
+    /// The first published header (commit 0ddfc0d).
     const SIZES: &'static [usize] = &[size_of::<riskseg_frame_info>()];
     const HOW: &'static str = "set struct_size to sizeof(riskseg_frame_info) and version to \
                                RISKSEG_FRAME_INFO_VERSION";

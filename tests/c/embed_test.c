@@ -28,7 +28,7 @@
 
 #include "riskseg.h"
 
-/* riskseg_external_device as riskseg 0.1.0 published it, without
+/* riskseg_external_device as first published (commit 0ddfc0d), without
  * enabled_features: a program built then passes this size. */
 struct external_device_v1 {
     uint32_t struct_size;
@@ -460,7 +460,7 @@ int main(int argc, char **argv) {
         c.enabled_features = &ext8;
         RS(riskseg_engine_create_external(&c, &refused));
         RS(riskseg_engine_destroy(refused));
-        /* The 0.1.0 layout has no enabled_features: accepted unchecked. */
+        /* The first layout has no enabled_features: accepted unchecked. */
         struct external_device_v1 v1 = {.struct_size = sizeof v1,
                                         .version = RISKSEG_EXTERNAL_DEVICE_VERSION,
                                         .get_instance_proc_addr = vkGetInstanceProcAddr,

@@ -1,6 +1,6 @@
 /*
  * FROZEN TEST FIXTURE, not the library's header: include/riskseg.h as
- * riskseg 0.1.0 first published it (commit 0ddfc0d), where every versioned
+ * first published (commit 0ddfc0d, riskseg 0.1.0), where every versioned
  * struct has its first published layout. tests/c/v1_test.c is built
  * against it, as a program built then would have been, and run with the
  * library of today. Never regenerate or edit it.
