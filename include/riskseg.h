@@ -9,12 +9,16 @@
  *   0. On failure riskseg_last_error() gives the detail (thread-local).
  * - No call aborts the process or unwinds into the caller on bad input;
  *   internal errors come back as RISKSEG_STATUS_PANIC.
- * - Handles are opaque. Destroy functions accept NULL. A destroyed handle
- *   passed again is refused with RISKSEG_STATUS_INVALID_HANDLE unless its
- *   address has been reused by a new handle.
+ * - Handles are opaque values, not addresses, and never reused while the
+ *   library is loaded. Destroy functions accept NULL. A destroyed handle
+ *   passed again is refused with RISKSEG_STATUS_INVALID_HANDLE, also after
+ *   new handles have been created.
  * - Versioned structs (riskseg_params, riskseg_engine_config,
- *   riskseg_external_device) begin with struct_size and version; fill them
- *   with their _default function (or set both from this header).
+ *   riskseg_external_device, riskseg_frame, riskseg_frame_info) begin with
+ *   struct_size and version; fill them with their _default function (or
+ *   set both from this header). They grow only at their end: the library
+ *   accepts every struct_size a struct has been published with, and fills
+ *   the fields an older struct lacks with their defaults.
  * - Thread-safety is stated per function. In short: an engine may be used
  *   from several threads at once; a stream from one thread at a time
  *   (concurrent calls on one stream are serialized, not refused).
@@ -62,10 +66,42 @@ typedef struct VkBuffer_T *riskseg_vk_buffer;
 #else
 typedef uint64_t riskseg_vk_buffer;
 #endif
+/* Function types with C language linkage in C++, as vulkan.h's are. */
+#ifdef __cplusplus
+extern "C" {
+#endif
 typedef void(RISKSEG_VKAPI_PTR *riskseg_vk_void_function)(void);
 typedef riskseg_vk_void_function(RISKSEG_VKAPI_PTR *riskseg_pfn_get_instance_proc_addr)(
     riskseg_vk_instance instance, const char *name);
+#ifdef __cplusplus
+}
+#endif
 
+/**
+ * p(obstacle) reported in `float` output for a pixel marked known in
+ * `riskseg_frame.known_mask`: outside [0, 1], so "known" (e.g. the
+ * robot itself) is told apart from "free" and "obstacle". `uint8_t`
+ * output has no spare value and writes 0 there: the mask tells them apart.
+ * A `float` constant (cbindgen would write the double -1.0).
+ */
+#define RISKSEG_KNOWN (-1.0f)
+
+
+/**
+ * The major number of the version this header belongs to (`riskseg_version()`
+ * gives the library's at run time).
+ */
+#define RISKSEG_VERSION_MAJOR 0
+
+/**
+ * The minor number of the header's version.
+ */
+#define RISKSEG_VERSION_MINOR 1
+
+/**
+ * The patch number of the header's version.
+ */
+#define RISKSEG_VERSION_PATCH 0
 
 /**
  * The current version of `riskseg_params`.
@@ -93,14 +129,6 @@ typedef riskseg_vk_void_function(RISKSEG_VKAPI_PTR *riskseg_pfn_get_instance_pro
 #define RISKSEG_FRAME_INFO_VERSION 1
 
 /**
- * p(obstacle) reported in `float` output for a pixel marked known in
- * `riskseg_frame.known_mask`: outside [0, 1], so "known" (e.g. the
- * robot itself) is told apart from "free" and "obstacle". `uint8_t`
- * output has no spare value and writes 0 there: the mask tells them apart.
- */
-#define RISKSEG_KNOWN -1.0
-
-/**
  * What every riskseg call returns. `RISKSEG_STATUS_OK` is 0; every other
  * code is a failure, and `riskseg_last_error()` then holds the detail.
  */
@@ -125,9 +153,10 @@ typedef enum riskseg_status {
     RISKSEG_STATUS_INVALID_PARAM = 3,
     /**
      * A versioned struct (`riskseg_params`, `riskseg_engine_config`,
-     * `riskseg_external_device`, `riskseg_frame`, `riskseg_frame_info`) has a `struct_size` or `version` this
-     * library does not know: fill it with its `_default` function, or set
-     * both from this header.
+     * `riskseg_external_device`, `riskseg_frame`, `riskseg_frame_info`)
+     * has a `struct_size` it was never published with, or a `version`
+     * this library does not know: fill it with its `_default` function,
+     * or set both from this header. (Every published size is accepted.)
      */
     RISKSEG_STATUS_STRUCT_VERSION = 4,
     /**
@@ -165,7 +194,7 @@ typedef enum riskseg_status {
     RISKSEG_STATUS_LOADER = 11,
     /**
      * No Vulkan device matches the request, or the device lacks a feature
-     * riskseg needs.
+     * riskseg needs (an external device: was created without it).
      */
     RISKSEG_STATUS_NO_DEVICE = 12,
     /**
@@ -324,11 +353,11 @@ typedef struct riskseg_params {
      */
     uint32_t k_max;
     /**
-     * Weight of the statistical term, > 0.
+     * Weight of the statistical term in (0, 1e6].
      */
     float w_stat;
     /**
-     * Weight of the spatial term, >= 0.
+     * Weight of the spatial term in [0, 1e6].
      */
     float w_spat;
     /**
@@ -340,23 +369,24 @@ typedef struct riskseg_params {
      */
     float t0;
     /**
-     * Parzen window width in color levels, (0, 255].
+     * Parzen window width in color levels in (0, 255].
      */
     float sigma;
     /**
-     * Novelty mass of a never-seen color, > 0.
+     * Novelty mass of a never-seen color in (0, 1e6].
      */
     float novelty;
     /**
-     * Replacement threshold on p(background), [0, 1].
+     * Replacement threshold on p(background) in [0, 1].
      */
     float theta_replace;
     /**
-     * Frames learned traditionally at the start of a stream.
+     * Frames learned traditionally at the start of a stream,
+     * 0..=4294967295 (any).
      */
     uint32_t bootstrap_frames;
     /**
-     * Weight of prototypes created during bootstrap, [0, 1].
+     * Weight of prototypes created during bootstrap in [0, 1].
      */
     float bootstrap_weight;
     /**
@@ -456,6 +486,22 @@ typedef struct riskseg_external_device {
      * A `VkQueue` of that family.
      */
     riskseg_vk_queue queue;
+    /**
+     * The features `device` was created with: the `pNext` chain given to
+     * `vkCreateDevice` (`VkDeviceCreateInfo.pNext`), or any chain of
+     * Vulkan structs that holds them. riskseg reads
+     * `VkPhysicalDeviceVulkan12Features` or
+     * `VkPhysicalDevice8BitStorageFeatures` (`storageBuffer8BitAccess`) and
+     * `VkPhysicalDeviceVulkan13Features` or
+     * `VkPhysicalDeviceSynchronization2Features` (`synchronization2`), and
+     * skips every other struct; NULL is a chain that enables nothing.
+     * Either feature missing is `RISKSEG_STATUS_NO_DEVICE`, before any
+     * Vulkan call. Added after the first published header: with the first
+     * struct size the library cannot know the features, and checks none
+     * (a device without them then fails at the first frame, as invalid
+     * usage).
+     */
+    const void *enabled_features;
 } riskseg_external_device;
 
 /**
@@ -500,7 +546,8 @@ typedef struct riskseg_timings {
 /**
  * One input frame with every option, for `riskseg_stream_submit2` and
  * `riskseg_engine_process_batch`. Fill with `riskseg_frame_default`, then
- * set the fields.
+ * set the fields: `data`, `stride_bytes`, `format` and `data_bytes` at
+ * least.
  */
 typedef struct riskseg_frame {
     /**
@@ -536,6 +583,21 @@ typedef struct riskseg_frame {
      * `riskseg_frame_info.timestamp_ns`.
      */
     uint64_t timestamp_ns;
+    /**
+     * The size in bytes of the buffer at `data`: at least the frame's
+     * extent, `(height - 1) * stride_bytes + width * bytes_per_pixel`,
+     * else the frame is refused with `RISKSEG_STATUS_INVALID_ARGUMENT`
+     * (0, the default, is always refused). Added after the first
+     * published header: a `riskseg_frame` of the first layout has neither
+     * byte count, and its buffers are not checked.
+     */
+    size_t data_bytes;
+    /**
+     * The size in bytes of the buffer at `known_mask` when it is not
+     * NULL: at least `width * height`, else the frame is refused with
+     * `RISKSEG_STATUS_INVALID_ARGUMENT`. Ignored when `known_mask` is NULL.
+     */
+    size_t known_mask_bytes;
 } riskseg_frame;
 
 /**
@@ -597,25 +659,33 @@ const char *riskseg_status_str(riskseg_status status);
 const char *riskseg_last_error(void);
 
 /**
- * Fills `params` with the defaults, `struct_size` and `version`.
+ * Fills the `struct_size` bytes at `params` with the defaults, that
+ * `struct_size` and `version`. `struct_size` must be a size
+ * `riskseg_params` has been published with (`RISKSEG_STATUS_STRUCT_VERSION`
+ * otherwise): pass `sizeof *params`, as `riskseg_params_default` does.
  *
  * Thread-safe.
  *
  * # Safety
- * `params` is NULL or points to a writable `riskseg_params`.
+ * `params` is NULL or writable for `struct_size` bytes.
  */
-enum riskseg_status riskseg_params_default(struct riskseg_params *params);
+enum riskseg_status riskseg_params_init(struct riskseg_params *params,
+                                        size_t struct_size);
 
 /**
- * Fills `config` with the defaults (automatic device choice, no
- * validation), `struct_size` and `version`.
+ * Fills the `struct_size` bytes at `config` with the defaults (automatic
+ * device choice, no validation), that `struct_size` and `version`.
+ * `struct_size` must be a size `riskseg_engine_config` has been published
+ * with (`RISKSEG_STATUS_STRUCT_VERSION` otherwise): pass `sizeof *config`,
+ * as `riskseg_engine_config_default` does.
  *
  * Thread-safe.
  *
  * # Safety
- * `config` is NULL or points to a writable `riskseg_engine_config`.
+ * `config` is NULL or writable for `struct_size` bytes.
  */
-enum riskseg_status riskseg_engine_config_default(struct riskseg_engine_config *config);
+enum riskseg_status riskseg_engine_config_init(struct riskseg_engine_config *config,
+                                               size_t struct_size);
 
 /**
  * Creates an engine on a device riskseg creates and owns. `config` may be
@@ -640,9 +710,13 @@ enum riskseg_status riskseg_engine_create(const struct riskseg_engine_config *co
  * `storageBuffer8BitAccess` enabled (VkPhysicalDeviceVulkan12Features);
  * `synchronization2` enabled (VkPhysicalDeviceVulkan13Features, or
  * VK_KHR_synchronization2 and its feature struct); `queue_family`
- * supports compute. riskseg submits to `queue` only in
- * `riskseg_stream_create`, `riskseg_stream_process`,
- * `riskseg_stream_submit`, `riskseg_stream_submit2`,
+ * supports compute. `device->enabled_features` says which features the
+ * device was created with (pass `VkDeviceCreateInfo.pNext`); without
+ * either feature the call gives `RISKSEG_STATUS_NO_DEVICE` (a
+ * `riskseg_external_device` of the first published size has no
+ * `enabled_features`, and then nothing is checked). riskseg submits to
+ * `queue` only in `riskseg_stream_create`, `riskseg_stream_process` (and
+ * `_n`), `riskseg_stream_submit` (and `_n`), `riskseg_stream_submit2`,
  * `riskseg_engine_process_batch`, `riskseg_stream_save_model` and
  * `riskseg_stream_load_model`: the caller must not use the queue from
  * another thread during those calls (Vulkan's external synchronization
@@ -652,7 +726,8 @@ enum riskseg_status riskseg_engine_create(const struct riskseg_engine_config *co
  *
  * # Safety
  * `device` is NULL or a filled `riskseg_external_device` whose handles are
- * valid and belong together; `engine` is NULL or writable.
+ * valid and belong together, and whose `enabled_features` is NULL or a
+ * valid `pNext` chain; `engine` is NULL or writable.
  */
 enum riskseg_status riskseg_engine_create_external(const struct riskseg_external_device *device,
                                                    struct riskseg_engine **engine);
@@ -666,7 +741,7 @@ enum riskseg_status riskseg_engine_create_external(const struct riskseg_external
  *
  * # Safety
  * `engine` is NULL or a handle from `riskseg_engine_create*` (a destroyed
- * one is detected as long as its address was not reused).
+ * one, or any other value, is refused with `RISKSEG_STATUS_INVALID_HANDLE`).
  */
 enum riskseg_status riskseg_engine_destroy(struct riskseg_engine *engine);
 
@@ -722,7 +797,7 @@ enum riskseg_status riskseg_stream_create(const struct riskseg_engine *engine,
  *
  * # Safety
  * `stream` is NULL or a handle from `riskseg_stream_create` (a destroyed
- * one is detected as long as its address was not reused).
+ * one, or any other value, is refused with `RISKSEG_STATUS_INVALID_HANDLE`).
  */
 enum riskseg_status riskseg_stream_destroy(struct riskseg_stream *stream);
 
@@ -744,7 +819,7 @@ enum riskseg_status riskseg_stream_destroy(struct riskseg_stream *stream);
  * NULL or writable for `(height - 1) * out_stride + width * sizeof(type)`
  * bytes; `timings` is NULL or writable.
  */
-enum riskseg_status riskseg_stream_process(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_process(struct riskseg_stream *stream,
                                            const void *pixels,
                                            size_t stride_bytes,
                                            riskseg_pixel_format format,
@@ -752,6 +827,33 @@ enum riskseg_status riskseg_stream_process(const struct riskseg_stream *stream,
                                            size_t out_stride,
                                            riskseg_output_type out_type,
                                            struct riskseg_timings *timings);
+
+/**
+ * `riskseg_stream_process` with the size of each buffer: `pixels_bytes`
+ * bytes at `pixels`, `out_bytes` at `out`. A buffer shorter than the
+ * frame's extent (`(height - 1) * stride + width * bytes per pixel`, for
+ * each) is refused with `RISKSEG_STATUS_INVALID_ARGUMENT` (the message
+ * names the argument) before anything is read or written. A new function
+ * rather than new arguments, so that programs built against
+ * `riskseg_stream_process` keep working.
+ *
+ * Thread-safety as `riskseg_stream_process`.
+ *
+ * # Safety
+ * `stream` is a live stream; `pixels` is NULL or readable for
+ * `pixels_bytes` bytes; `out` is NULL or writable for `out_bytes` bytes;
+ * `timings` is NULL or writable.
+ */
+enum riskseg_status riskseg_stream_process_n(struct riskseg_stream *stream,
+                                             const void *pixels,
+                                             size_t pixels_bytes,
+                                             size_t stride_bytes,
+                                             riskseg_pixel_format format,
+                                             void *out,
+                                             size_t out_bytes,
+                                             size_t out_stride,
+                                             riskseg_output_type out_type,
+                                             struct riskseg_timings *timings);
 
 /**
  * Starts one frame without waiting for it (the layout is as in
@@ -768,10 +870,27 @@ enum riskseg_status riskseg_stream_process(const struct riskseg_stream *stream,
  * # Safety
  * As `riskseg_stream_process` for `stream` and `pixels`.
  */
-enum riskseg_status riskseg_stream_submit(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_submit(struct riskseg_stream *stream,
                                           const void *pixels,
                                           size_t stride_bytes,
                                           riskseg_pixel_format format);
+
+/**
+ * `riskseg_stream_submit` with the size of the buffer: `pixels_bytes`
+ * bytes at `pixels`. A buffer shorter than the frame's extent is refused
+ * with `RISKSEG_STATUS_INVALID_ARGUMENT` before anything is read.
+ *
+ * Thread-safety as `riskseg_stream_process`.
+ *
+ * # Safety
+ * `stream` is a live stream; `pixels` is NULL or readable for
+ * `pixels_bytes` bytes.
+ */
+enum riskseg_status riskseg_stream_submit_n(struct riskseg_stream *stream,
+                                            const void *pixels,
+                                            size_t pixels_bytes,
+                                            size_t stride_bytes,
+                                            riskseg_pixel_format format);
 
 /**
  * Sets `*done` to true when the oldest frame in flight has finished (or
@@ -782,7 +901,7 @@ enum riskseg_status riskseg_stream_submit(const struct riskseg_stream *stream,
  * # Safety
  * `stream` is a live stream; `done` is NULL or writable.
  */
-enum riskseg_status riskseg_stream_poll(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_poll(struct riskseg_stream *stream,
                                         bool *done);
 
 /**
@@ -796,11 +915,30 @@ enum riskseg_status riskseg_stream_poll(const struct riskseg_stream *stream,
  * # Safety
  * As `riskseg_stream_process` for `stream`, `out` and `timings`.
  */
-enum riskseg_status riskseg_stream_wait(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_wait(struct riskseg_stream *stream,
                                         void *out,
                                         size_t out_stride,
                                         riskseg_output_type out_type,
                                         struct riskseg_timings *timings);
+
+/**
+ * `riskseg_stream_wait` with the size of the buffer: `out_bytes` bytes at
+ * `out`. A buffer shorter than the frame's extent is refused with
+ * `RISKSEG_STATUS_INVALID_ARGUMENT` before anything is written, and the
+ * frame stays in flight.
+ *
+ * Thread-safety as `riskseg_stream_process`.
+ *
+ * # Safety
+ * `stream` is a live stream; `out` is NULL or writable for `out_bytes`
+ * bytes; `timings` is NULL or writable.
+ */
+enum riskseg_status riskseg_stream_wait_n(struct riskseg_stream *stream,
+                                          void *out,
+                                          size_t out_bytes,
+                                          size_t out_stride,
+                                          riskseg_output_type out_type,
+                                          struct riskseg_timings *timings);
 
 /**
  * Records one frame's work into the caller's command buffer `cmd`
@@ -851,7 +989,7 @@ enum riskseg_status riskseg_stream_wait(const struct riskseg_stream *stream,
  * `stream` is a live stream of an engine on the device that `cmd`,
  * `input` and `output` belong to; the buffers are large enough.
  */
-enum riskseg_status riskseg_stream_record(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_record(struct riskseg_stream *stream,
                                           riskseg_vk_command_buffer cmd,
                                           riskseg_vk_buffer input,
                                           uint64_t input_offset,
@@ -886,15 +1024,19 @@ enum riskseg_status riskseg_stream_set_timings(struct riskseg_stream *stream,
                                                bool enabled);
 
 /**
- * Fills `frame` with the defaults (no data, RGB8, no mask, timestamp 0),
- * `struct_size` and `version`.
+ * Fills the `struct_size` bytes at `frame` with the defaults (no data,
+ * RGB8, no mask, timestamp 0), that `struct_size` and `version`.
+ * `struct_size` must be a size `riskseg_frame` has been published with
+ * (`RISKSEG_STATUS_STRUCT_VERSION` otherwise): pass `sizeof *frame`, as
+ * `riskseg_frame_default` does.
  *
  * Thread-safe.
  *
  * # Safety
- * `frame` is NULL or points to a writable `riskseg_frame`.
+ * `frame` is NULL or writable for `struct_size` bytes.
  */
-enum riskseg_status riskseg_frame_default(struct riskseg_frame *frame);
+enum riskseg_status riskseg_frame_init(struct riskseg_frame *frame,
+                                       size_t struct_size);
 
 /**
  * `riskseg_stream_submit` with every option of `riskseg_frame`: a
@@ -910,7 +1052,7 @@ enum riskseg_status riskseg_frame_default(struct riskseg_frame *frame);
  * whose `data` is readable as `riskseg_stream_process`'s `pixels` and
  * whose `known_mask` is NULL or readable for `width * height` bytes.
  */
-enum riskseg_status riskseg_stream_submit2(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_submit2(struct riskseg_stream *stream,
                                            const struct riskseg_frame *frame);
 
 /**
@@ -926,7 +1068,7 @@ enum riskseg_status riskseg_stream_submit2(const struct riskseg_stream *stream,
  * As `riskseg_stream_wait` for `stream` and `out`; `info` is NULL or a
  * writable `riskseg_frame_info` with its first two fields set.
  */
-enum riskseg_status riskseg_stream_wait2(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_wait2(struct riskseg_stream *stream,
                                          void *out,
                                          size_t out_stride,
                                          riskseg_output_type out_type,
@@ -973,7 +1115,7 @@ enum riskseg_status riskseg_engine_process_batch(const struct riskseg_engine *en
  * # Safety
  * `stream` is a live stream; `path` is NULL or a NUL-terminated string.
  */
-enum riskseg_status riskseg_stream_save_model(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_save_model(struct riskseg_stream *stream,
                                               const char *path);
 
 /**
@@ -991,7 +1133,7 @@ enum riskseg_status riskseg_stream_save_model(const struct riskseg_stream *strea
  * # Safety
  * `stream` is a live stream; `path` is NULL or a NUL-terminated string.
  */
-enum riskseg_status riskseg_stream_load_model(const struct riskseg_stream *stream,
+enum riskseg_status riskseg_stream_load_model(struct riskseg_stream *stream,
                                               const char *path);
 
 #ifdef __cplusplus
@@ -999,3 +1141,38 @@ enum riskseg_status riskseg_stream_load_model(const struct riskseg_stream *strea
 #endif  // __cplusplus
 
 #endif  /* RISKSEG_H */
+
+#ifndef RISKSEG_H_INLINE
+#define RISKSEG_H_INLINE
+
+/**
+ * Fills `*params` with the defaults, `struct_size` (`sizeof *params`) and
+ * `version`.
+ *
+ * Thread-safe.
+ */
+static inline riskseg_status riskseg_params_default(riskseg_params *params) {
+    return riskseg_params_init(params, sizeof *params);
+}
+
+/**
+ * Fills `*config` with the defaults (automatic device choice, no
+ * validation), `struct_size` (`sizeof *config`) and `version`.
+ *
+ * Thread-safe.
+ */
+static inline riskseg_status riskseg_engine_config_default(riskseg_engine_config *config) {
+    return riskseg_engine_config_init(config, sizeof *config);
+}
+
+/**
+ * Fills `*frame` with the defaults (no data, RGB8, no mask, timestamp 0),
+ * `struct_size` (`sizeof *frame`) and `version`.
+ *
+ * Thread-safe.
+ */
+static inline riskseg_status riskseg_frame_default(riskseg_frame *frame) {
+    return riskseg_frame_init(frame, sizeof *frame);
+}
+
+#endif /* RISKSEG_H_INLINE */

@@ -38,6 +38,7 @@ fn libs() -> Libs {
         let shared = dir.join("libriskseg.so");
         let static_lib = dir.join("libriskseg.a");
         if shared.is_file() && static_lib.is_file() {
+            soname_link(&dir);
             return Libs {
                 dir,
                 shared,
@@ -50,6 +51,35 @@ fn libs() -> Libs {
          list cdylib and staticlib)",
         exe.display()
     );
+}
+
+/// The shared library's SONAME is libriskseg.so.0 (build.rs), which is what
+/// a program linked with -lriskseg asks for at run time: cargo writes only
+/// libriskseg.so, so the build directory gets the link an install makes.
+fn soname_link(dir: &Path) {
+    let link = dir.join("libriskseg.so.0");
+    if std::fs::read_link(&link).is_ok_and(|t| t == Path::new("libriskseg.so")) {
+        return;
+    }
+    // Made aside and renamed over, so a test running at the same time
+    // never sees it missing.
+    let tmp = dir.join(format!("libriskseg.so.0.tmp{}", std::process::id()));
+    let _ = std::fs::remove_file(&tmp);
+    std::os::unix::fs::symlink("libriskseg.so", &tmp).expect("link libriskseg.so.0");
+    std::fs::rename(&tmp, &link).expect("link libriskseg.so.0");
+}
+
+/// `Libs.private` of scripts/riskseg.pc.in: what `rustc --print
+/// native-static-libs` lists for the staticlib (ash opens libvulkan at run
+/// time, so it is not linked).
+fn libs_private() -> Vec<String> {
+    let pc = std::fs::read_to_string(root().join("scripts/riskseg.pc.in"))
+        .expect("scripts/riskseg.pc.in");
+    let line = pc
+        .lines()
+        .find_map(|l| l.strip_prefix("Libs.private:"))
+        .expect("riskseg.pc.in has Libs.private");
+    line.split_whitespace().map(str::to_owned).collect()
 }
 
 /// A fresh scratch directory for one test, under the target directory.
@@ -72,15 +102,22 @@ enum Link {
     Static,
 }
 
-/// Compiles C sources with the system compiler, strictly.
+/// Compiles C sources with the system compiler, strictly, against
+/// include/riskseg.h.
 fn compile(sources: &[&str], out: &Path, link: Link) -> PathBuf {
+    compile_with(sources, out, link, "include")
+}
+
+/// Compiles C sources against the riskseg.h in `include` (relative to the
+/// repository root).
+fn compile_with(sources: &[&str], out: &Path, link: Link, include: &str) -> PathBuf {
     let libs = libs();
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     let mut cmd = Command::new(&cc);
     cmd.args(["-std=c11", "-D_DEFAULT_SOURCE", "-g", "-O1"])
         .args(["-Wall", "-Wextra", "-Werror"])
         .arg("-I")
-        .arg(root().join("include"));
+        .arg(root().join(include));
     for s in sources {
         cmd.arg(root().join(s));
     }
@@ -91,18 +128,8 @@ fn compile(sources: &[&str], out: &Path, link: Link) -> PathBuf {
                 .arg("-lriskseg")
                 .arg(format!("-Wl,-rpath,{}", libs.dir.display()));
         }
-        // What `rustc --print native-static-libs` lists for the staticlib;
-        // ash opens libvulkan at run time, so it is not linked.
         Link::Static => {
-            cmd.arg(&libs.static_lib).args([
-                "-lgcc_s",
-                "-lutil",
-                "-lrt",
-                "-lpthread",
-                "-lm",
-                "-ldl",
-                "-lc",
-            ]);
+            cmd.arg(&libs.static_lib).args(libs_private());
         }
     }
     cmd.args(["-lpthread", "-lm", "-ldl"]);
@@ -281,7 +308,8 @@ fn detect_example_shared_and_static() {
     assert!(outside / n_out < 40, "background mean {}", outside / n_out);
 }
 
-/// Runs tests/c/status_test.c in its three modes and tests/c/model_test.c;
+/// Runs tests/c/status_test.c in its three modes, tests/c/model_test.c,
+/// tests/c/misuse_test.c and tests/c/v1_test.c;
 /// together with the panic check below (a panic cannot be provoked from C
 /// without a bug) every status code is produced.
 #[test]
@@ -340,6 +368,37 @@ fn every_status_code_from_c() {
     let out = run(features);
     assert!(
         String::from_utf8_lossy(&out.stdout).contains("model_test: ok"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    collect(out);
+
+    // Misuse (tests/c/misuse_test.c): stale handles whose memory a new
+    // handle reuses, short buffers, the header's types.
+    let misuse = compile(
+        &["tests/c/misuse_test.c"],
+        &dir.join("misuse_test"),
+        Link::Shared,
+    );
+    let out = run(command(&misuse));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("misuse_test: ok"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    collect(out);
+
+    // A program built against the first published header
+    // (tests/c/v1/riskseg.h) with its struct layouts.
+    let v1 = compile_with(
+        &["tests/c/v1_test.c"],
+        &dir.join("v1_test"),
+        Link::Shared,
+        "tests/c/v1",
+    );
+    let out = run(command(&v1));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("v1_test: ok"),
         "{}",
         String::from_utf8_lossy(&out.stdout)
     );
@@ -558,6 +617,29 @@ fn valgrind_model_test() {
     valgrind("model_test", &exe, &[&files]);
 }
 
+#[test]
+fn valgrind_misuse_test() {
+    let dir = scratch("valgrind-misuse");
+    let exe = compile(
+        &["tests/c/misuse_test.c"],
+        &dir.join("misuse_test"),
+        Link::Shared,
+    );
+    valgrind("misuse_test", &exe, &["--quick"]);
+}
+
+#[test]
+fn valgrind_v1_test() {
+    let dir = scratch("valgrind-v1");
+    let exe = compile_with(
+        &["tests/c/v1_test.c"],
+        &dir.join("v1_test"),
+        Link::Shared,
+        "tests/c/v1",
+    );
+    valgrind("v1_test", &exe, &[]);
+}
+
 /// riskseg_params carries every field of Params both ways.
 #[test]
 fn params_round_trip() {
@@ -638,4 +720,358 @@ fn docs_example_runs() {
     );
     let stdout = String::from_utf8_lossy(&run(command(&exe)).stdout).into_owned();
     assert!(stdout.contains("frame 29:"), "{stdout}");
+}
+
+/// The defined global symbols of an object, archive or (with `-D`) shared
+/// library, as `nm` lists them.
+fn defined_globals(path: &Path, dynamic: bool) -> BTreeSet<String> {
+    let mut cmd = Command::new("nm");
+    if dynamic {
+        cmd.arg("-D");
+    }
+    cmd.args(["-g", "--defined-only"]).arg(path);
+    let out = run(cmd);
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            (f.len() == 3).then(|| f[2].to_owned())
+        })
+        .collect()
+}
+
+/// `pkg-config ARGS riskseg` with the installed tree's .pc, split as a
+/// shell would split it (the output has no quoting).
+fn pkg_config(pc_dir: &Path, args: &[&str]) -> Vec<String> {
+    let mut cmd = Command::new("pkg-config");
+    cmd.env("PKG_CONFIG_PATH", pc_dir)
+        .env_remove("PKG_CONFIG_LIBDIR")
+        .args(args)
+        .arg("riskseg");
+    let out = run(cmd);
+    String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .map(str::to_owned)
+        .collect()
+}
+
+/// scripts/install.sh lays out PREFIX as C users expect it (header, the
+/// versioned shared library with its SONAME links, a static library with
+/// only riskseg_* global, riskseg.pc), and detect.c builds against the
+/// installed tree through pkg-config, shared and static, and runs.
+#[test]
+fn install_and_pkg_config() {
+    let probe = Command::new("pkg-config").arg("--version").output();
+    assert!(
+        probe.is_ok_and(|o| o.status.success()),
+        "pkg-config is not installed (Debian: apt-get install pkg-config; scripts/setup.sh)"
+    );
+    let libs = libs();
+    let dir = scratch("install");
+    let prefix = dir.join("prefix");
+    let mut install = Command::new("bash");
+    install
+        .arg(root().join("scripts/install.sh"))
+        .arg(&prefix)
+        .env("RISKSEG_PREBUILT", &libs.dir);
+    run(install);
+
+    // The layout.
+    let version = env!("CARGO_PKG_VERSION");
+    let lib = prefix.join("lib");
+    let header = std::fs::read(prefix.join("include/riskseg.h")).expect("installed header");
+    assert!(header == std::fs::read(root().join("include/riskseg.h")).expect("header"));
+    let real = format!("libriskseg.so.{version}");
+    assert!(lib.join(&real).is_file(), "no lib/{real}");
+    let link = |name: &str| std::fs::read_link(lib.join(name)).expect(name);
+    assert_eq!(link("libriskseg.so.0"), Path::new(&real));
+    assert_eq!(link("libriskseg.so"), Path::new("libriskseg.so.0"));
+    let objdump = run({
+        let mut c = Command::new("objdump");
+        c.arg("-p").arg(lib.join(&real));
+        c
+    });
+    assert!(
+        String::from_utf8_lossy(&objdump.stdout)
+            .lines()
+            .any(|l| l.split_whitespace().collect::<Vec<_>>() == ["SONAME", "libriskseg.so.0"]),
+        "the shared library's SONAME is not libriskseg.so.0"
+    );
+    let pc = lib.join("pkgconfig");
+    assert!(pc.join("riskseg.pc").is_file());
+    assert_eq!(pkg_config(&pc, &["--modversion"]), [version]);
+
+    // The static library defines no global symbol but riskseg_*, and the
+    // same ones the shared library exports; cargo's has thousands.
+    let installed = defined_globals(&lib.join("libriskseg.a"), false);
+    let foreign: Vec<_> = installed
+        .iter()
+        .filter(|s| !s.starts_with("riskseg_"))
+        .collect();
+    assert!(
+        foreign.is_empty(),
+        "installed libriskseg.a defines {} global symbols besides riskseg_*, e.g. {:?}",
+        foreign.len(),
+        &foreign[..foreign.len().min(5)]
+    );
+    let exported = defined_globals(&lib.join(&real), true);
+    assert_eq!(installed, exported);
+    assert!(installed.contains("riskseg_version"));
+    assert!(defined_globals(&libs.static_lib, false).len() > installed.len() + 100);
+
+    // detect.c through pkg-config, shared and static. For the static link,
+    // a libdir holding only libriskseg.a (next to libriskseg.so the linker
+    // takes the shared one): what `--static` adds must be all it needs.
+    let only_static = dir.join("static-only");
+    std::fs::create_dir_all(&only_static).expect("static-only directory");
+    let _ = std::fs::remove_file(only_static.join("libriskseg.a"));
+    std::os::unix::fs::symlink(lib.join("libriskseg.a"), only_static.join("libriskseg.a"))
+        .expect("link libriskseg.a");
+    let libdir_var = format!("--define-variable=libdir={}", only_static.display());
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let frames = root().join("examples/c/frames.ppm");
+    let mut maps = Vec::new();
+    for (name, flags) in [
+        ("shared", pkg_config(&pc, &["--cflags", "--libs"])),
+        (
+            "static",
+            pkg_config(&pc, &[&libdir_var, "--static", "--cflags", "--libs"]),
+        ),
+    ] {
+        let exe = dir.join(format!("detect-{name}"));
+        let mut build = Command::new(&cc);
+        build
+            .args(["-std=c11", "-Wall", "-Wextra", "-Werror"])
+            .arg(root().join("examples/c/detect.c"))
+            .arg("-o")
+            .arg(&exe)
+            .args(&flags);
+        run(build);
+        let ldd = run({
+            let mut c = Command::new("ldd");
+            c.arg(&exe);
+            c
+        });
+        let needs_shared = String::from_utf8_lossy(&ldd.stdout).contains("libriskseg.so.0");
+        assert_eq!(
+            needs_shared,
+            name == "shared",
+            "{name}: ldd {:?}",
+            ldd.stdout
+        );
+        let out = dir.join(format!("out-{name}"));
+        std::fs::create_dir_all(&out).expect("output directory");
+        let mut cmd = command(&exe);
+        cmd.args(["--bootstrap", "6"]).arg(&frames).arg(&out);
+        if name == "shared" {
+            // Not a system directory: found as an installed library would
+            // be after ldconfig.
+            cmd.env("LD_LIBRARY_PATH", &lib);
+        }
+        let stdout = String::from_utf8_lossy(&run(cmd).stdout).into_owned();
+        assert!(stdout.contains("16 frames written"), "{name}: {stdout}");
+        maps.push(std::fs::read(out.join("prob_015.pgm")).expect("last map"));
+    }
+    assert!(maps[0] == maps[1], "shared and static builds differ");
+}
+
+/// RISKSEG_VERSION_MAJOR/MINOR/PATCH in the header are Cargo.toml's
+/// version, and riskseg_version()'s.
+#[test]
+fn version_macros_match_the_library() {
+    let dir = scratch("version");
+    let src = dir.join("version.c");
+    std::fs::write(
+        &src,
+        "#include <stdio.h>\n#include \"riskseg.h\"\n\
+         int main(void) {\n\
+         printf(\"%d.%d.%d %s\\n\", RISKSEG_VERSION_MAJOR, RISKSEG_VERSION_MINOR,\n\
+         RISKSEG_VERSION_PATCH, riskseg_version());\n\
+         return 0;\n}\n",
+    )
+    .expect("write source");
+    let exe = dir.join("version");
+    let libs = libs();
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let mut build = Command::new(&cc);
+    build
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror"])
+        .arg("-I")
+        .arg(root().join("include"))
+        .arg(&src)
+        .arg("-o")
+        .arg(&exe)
+        .arg(format!("-L{}", libs.dir.display()))
+        .arg("-lriskseg")
+        .arg(format!("-Wl,-rpath,{}", libs.dir.display()));
+    run(build);
+    let out = String::from_utf8_lossy(&run(command(&exe)).stdout).into_owned();
+    let v = env!("CARGO_PKG_VERSION");
+    assert_eq!(out.trim(), format!("{v} {v}"));
+}
+
+/// The fields of `riskseg_params` in the header: (C type, name, doc text).
+fn header_params_fields() -> Vec<(String, String, String)> {
+    let header = std::fs::read_to_string(root().join("include/riskseg.h")).expect("header");
+    let body = header
+        .split("typedef struct riskseg_params {")
+        .nth(1)
+        .and_then(|s| s.split("} riskseg_params;").next())
+        .expect("riskseg_params in the header");
+    let mut fields = Vec::new();
+    let mut doc = String::new();
+    for line in body.lines().map(str::trim) {
+        if let Some(text) = line.strip_prefix("* ").or_else(|| line.strip_prefix("/**")) {
+            doc.push_str(text);
+            doc.push(' ');
+        } else if let Some(decl) = line.strip_suffix(';') {
+            let (ty, name) = decl.rsplit_once(' ').expect("a field");
+            fields.push((ty.to_owned(), name.to_owned(), std::mem::take(&mut doc)));
+        }
+    }
+    fields
+}
+
+/// Every numeric field of riskseg_params states both ends of its range in
+/// the header, and they are the ends `riskseg_stream_create` checks: the
+/// bound itself is accepted when inclusive and refused when exclusive, and
+/// the nearest value past it is refused.
+#[test]
+fn header_params_ranges_are_the_checked_ones() {
+    let mut checked = 0;
+    for (ty, name, doc) in header_params_fields() {
+        if name == "struct_size" || name == "version" || ty.starts_with("riskseg_") {
+            continue;
+        }
+        let accepts = |value: &str| {
+            let mut p = Params::default();
+            p.set(&name, value)
+                .unwrap_or_else(|e| panic!("{name}={value}: {e}"));
+            p.validate().is_ok()
+        };
+        match ty.as_str() {
+            "uint32_t" => {
+                // "lo..=hi"
+                let range = doc
+                    .split_whitespace()
+                    .find(|w| w.contains("..="))
+                    .unwrap_or_else(|| panic!("{name}: no lo..=hi range in `{doc}`"));
+                let range = range.trim_end_matches([',', '.', ')']);
+                let (lo, hi) = range.split_once("..=").expect("lo..=hi");
+                let (lo, hi): (u32, u32) = (lo.parse().expect("lo"), hi.parse().expect("hi"));
+                assert!(accepts(&lo.to_string()), "{name}: {lo} refused");
+                assert!(accepts(&hi.to_string()), "{name}: {hi} refused");
+                if lo > 0 {
+                    assert!(
+                        !accepts(&(lo - 1).to_string()),
+                        "{name}: {} accepted",
+                        lo - 1
+                    );
+                }
+                if hi < u32::MAX {
+                    assert!(
+                        !accepts(&(hi + 1).to_string()),
+                        "{name}: {} accepted",
+                        hi + 1
+                    );
+                }
+            }
+            "float" => {
+                // The first "[lo, hi]", "(lo, hi]", ... with two numbers.
+                let parse = |s: &str| s.trim().replace('−', "-").parse::<f32>().ok();
+                let (open_lo, lo, hi, open_hi) = doc
+                    .match_indices(['[', '('])
+                    .find_map(|(start, open)| {
+                        let end = start + doc[start..].find([']', ')'])?;
+                        let (lo, hi) = doc[start + 1..end].split_once(',')?;
+                        Some((open == "(", parse(lo)?, parse(hi)?, &doc[end..=end] == ")"))
+                    })
+                    .unwrap_or_else(|| panic!("{name}: no interval in `{doc}`"));
+                let next_up = |v: f32| {
+                    if v == 0.0 {
+                        f32::from_bits(1)
+                    } else if v > 0.0 {
+                        f32::from_bits(v.to_bits() + 1)
+                    } else {
+                        f32::from_bits(v.to_bits() - 1)
+                    }
+                };
+                let next_down = |v: f32| -next_up(-v);
+                assert_eq!(accepts(&lo.to_string()), !open_lo, "{name}: at {lo}");
+                assert_eq!(accepts(&hi.to_string()), !open_hi, "{name}: at {hi}");
+                assert!(!accepts(&next_down(lo).to_string()), "{name}: below {lo}");
+                assert!(!accepts(&next_up(hi).to_string()), "{name}: above {hi}");
+            }
+            other => panic!("{name}: unexpected type {other}"),
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 16, "numeric fields of riskseg_params");
+}
+
+/// The frame-info snippet of docs/c-api.md ("Known pixels") compiles as
+/// strictly as the tests' own C code.
+#[test]
+fn docs_frame_info_snippet_compiles() {
+    let doc = std::fs::read_to_string(root().join("docs/c-api.md")).expect("docs/c-api.md");
+    let section = doc
+        .split("## Known pixels and capture timestamps")
+        .nth(1)
+        .expect("docs/c-api.md has the known-pixels section");
+    let code = section
+        .split("```c\n")
+        .nth(1)
+        .and_then(|s| s.split("\n```").next())
+        .expect("a ```c block");
+    assert!(code.contains("riskseg_frame_info info"), "{code}");
+    let dir = scratch("docs-snippet");
+    let src = dir.join("snippet.c");
+    std::fs::write(
+        &src,
+        format!(
+            "#include <stdint.h>\n#include \"riskseg.h\"\n\
+             void snippet(riskseg_stream *stream, const void *pixels, size_t pixels_bytes,\n\
+             size_t stride, const uint8_t *robot_mask, uint64_t capture_ns, float *out,\n\
+             uint32_t width, uint32_t height);\n\
+             void snippet(riskseg_stream *stream, const void *pixels, size_t pixels_bytes,\n\
+             size_t stride, const uint8_t *robot_mask, uint64_t capture_ns, float *out,\n\
+             uint32_t width, uint32_t height) {{\n{code}\n}}\n"
+        ),
+    )
+    .expect("write snippet");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let out = Command::new(&cc)
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only"])
+        .arg("-I")
+        .arg(root().join("include"))
+        .arg(&src)
+        .output()
+        .expect("run the C compiler");
+    assert!(
+        out.status.success(),
+        "{}\n{code}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The hand-written function-pointer typedefs are inside `extern "C"`, so
+/// in C++ they are function types of C language linkage like vulkan.h's.
+#[test]
+fn header_function_pointer_typedefs_have_c_linkage() {
+    let header = std::fs::read_to_string(root().join("include/riskseg.h")).expect("header");
+    for name in [
+        "riskseg_vk_void_function)",
+        "riskseg_pfn_get_instance_proc_addr)",
+    ] {
+        let at = header
+            .find(name)
+            .unwrap_or_else(|| panic!("{name} not in the header"));
+        let before = &header[..at];
+        let open = before.rfind("extern \"C\" {");
+        let close = before.rfind('}');
+        assert!(
+            open.is_some_and(|o| close.map_or(true, |c| c < o)),
+            "{name} is declared outside extern \"C\""
+        );
+    }
 }

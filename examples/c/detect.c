@@ -7,17 +7,17 @@
  *     --pad N                     extra bytes at the end of every input and
  *                                 output row (default 0)
  *     --bootstrap N               bootstrap frames (default: the library's)
- *     --sync                      riskseg_stream_process per frame instead
- *                                 of submit / read next frame / wait
+ *     --sync                      riskseg_stream_process_n per frame instead
+ *                                 of submit_n / read next frame / wait_n
  *     --device NAME               device whose name contains NAME
  *     --validation                Khronos validation; fail on any error
  *
  * A PPM file may hold several binary (P6) images back to back; all must
  * have the size of the first. examples/c/frames.ppm is a small fixture.
  *
- * Build (from the repository root, after cargo build --release):
- *   cc -Iinclude examples/c/detect.c -Ltarget/release -lriskseg \
- *      -Wl,-rpath,$PWD/target/release -o detect
+ * Build against an installed riskseg (scripts/install.sh PREFIX):
+ *   cc examples/c/detect.c $(pkg-config --cflags --libs riskseg) -o detect
+ * or in the build tree (docs/c-api.md, "Building and linking").
  */
 
 #include <errno.h>
@@ -212,17 +212,19 @@ int main(int argc, char **argv) {
     convert(rgb, w, h, layout, stride, staged);
     while (got == 1) {
         if (sync) {
-            CHECK(riskseg_stream_process(stream, staged, stride, layout->format, prob,
-                                         out_stride, RISKSEG_OUTPUT_TYPE_U8, &t));
+            CHECK(riskseg_stream_process_n(stream, staged, stride * h, stride, layout->format,
+                                           prob, out_stride * h, out_stride,
+                                           RISKSEG_OUTPUT_TYPE_U8, &t));
             got = read_ppm(f, &w, &h, &rgb);
             if (got == 1) convert(rgb, w, h, layout, stride, staged);
         } else {
             /* The frame is copied by submit: read and convert the next one
              * while the device works on this one. */
-            CHECK(riskseg_stream_submit(stream, staged, stride, layout->format));
+            CHECK(riskseg_stream_submit_n(stream, staged, stride * h, stride, layout->format));
             got = read_ppm(f, &w, &h, &rgb);
             if (got == 1) convert(rgb, w, h, layout, stride, staged);
-            CHECK(riskseg_stream_wait(stream, prob, out_stride, RISKSEG_OUTPUT_TYPE_U8, &t));
+            CHECK(riskseg_stream_wait_n(stream, prob, out_stride * h, out_stride,
+                                        RISKSEG_OUTPUT_TYPE_U8, &t));
         }
         if (write_pgm(outdir, frames, prob, w, h, out_stride)) goto done;
         if (t.available)

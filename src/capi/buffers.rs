@@ -5,30 +5,93 @@ use std::ffi::c_void;
 
 use super::status::{riskseg_status, Fail};
 use super::types::*;
+use super::versioned;
 use super::StreamState;
 use crate::{FrameInput, FrameOutput, PixelFormat, Stream};
 
-/// The bytes a strided image of `height` rows of `row` bytes spans.
-fn extent(stride: usize, row: usize, height: u32, what: &str) -> Result<usize, Fail> {
+/// The names of a strided image's arguments as the caller knows them, for
+/// messages: the pointer, the stride and the byte count.
+pub(super) struct Names {
+    pub(super) data: String,
+    pub(super) stride: String,
+    pub(super) bytes: String,
+}
+
+impl Names {
+    /// The plain arguments: `pixels`, `stride_bytes`, `pixels_bytes`.
+    pub(super) fn pixels() -> Names {
+        Names {
+            data: "pixels".into(),
+            stride: "stride_bytes".into(),
+            bytes: "pixels_bytes".into(),
+        }
+    }
+
+    /// The plain output arguments: `out`, `out_stride`, `out_bytes`.
+    pub(super) fn out() -> Names {
+        Names {
+            data: "out".into(),
+            stride: "out_stride".into(),
+            bytes: "out_bytes".into(),
+        }
+    }
+
+    /// The fields of a `riskseg_frame` called `what`.
+    fn frame(what: &str) -> Names {
+        Names {
+            data: format!("{what}.data"),
+            stride: format!("{what}.stride_bytes"),
+            bytes: format!("{what}.data_bytes"),
+        }
+    }
+}
+
+/// The bytes a strided image of `height` rows of `row` bytes spans, and,
+/// when the caller gave its buffer's byte count `len`, that it is enough.
+fn extent(
+    stride: usize,
+    row: usize,
+    height: u32,
+    len: Option<usize>,
+    names: &Names,
+) -> Result<usize, Fail> {
     if stride < row {
         return Err(Fail::new(
             riskseg_status::InvalidStride,
-            format!("{what} stride {stride} is smaller than one row of {row} bytes"),
+            format!(
+                "`{}` is {stride}, smaller than one row of {row} bytes",
+                names.stride
+            ),
         ));
     }
-    (height as usize - 1)
+    let n = (height as usize - 1)
         .checked_mul(stride)
         .and_then(|n| n.checked_add(row))
         .filter(|&n| n <= isize::MAX as usize)
         .ok_or_else(|| {
             Fail::new(
                 riskseg_status::InvalidStride,
-                format!("{what} stride {stride} times {height} rows overflows the address space"),
+                format!(
+                    "`{}` {stride} times {height} rows overflows the address space",
+                    names.stride
+                ),
             )
-        })
+        })?;
+    match len {
+        Some(len) if len < n => Err(Fail::new(
+            riskseg_status::InvalidArgument,
+            format!(
+                "`{}` is {len}, but the frame spans {n} bytes of `{}` ({} rows of `{}` {stride} \
+                 bytes, the last {row}): the buffer is too short",
+                names.bytes, names.data, height, names.stride
+            ),
+        )),
+        _ => Ok(n),
+    }
 }
 
-/// Borrows the caller's input frame after checking its layout.
+/// Borrows the caller's input frame after checking its layout and, when
+/// given, its buffer's byte count `len`.
 ///
 /// # Safety
 /// `pixels` is NULL or readable for the frame's extent.
@@ -37,16 +100,18 @@ pub(super) unsafe fn input<'a>(
     pixels: *const c_void,
     stride: usize,
     format: RawPixelFormat,
+    len: Option<usize>,
+    names: &Names,
 ) -> Result<(&'a [u8], PixelFormat), Fail> {
     let format = pixel_format(format)?;
     if pixels.is_null() {
-        return Err(Fail::null("pixels"));
+        return Err(Fail::null(&names.data));
     }
     let row = s.width() as usize * format.bytes_per_pixel();
-    let len = extent(stride, row, s.height(), "input")?;
+    let n = extent(stride, row, s.height(), len, names)?;
     // SAFETY: the caller's contract.
     Ok((
-        unsafe { std::slice::from_raw_parts(pixels as *const u8, len) },
+        unsafe { std::slice::from_raw_parts(pixels as *const u8, n) },
         format,
     ))
 }
@@ -59,21 +124,26 @@ pub(super) struct Output {
 }
 
 impl Output {
+    /// Checks the output's layout and, when given, its buffer's byte count
+    /// `len`.
     pub(super) fn new(
         s: &Stream,
         out: *mut c_void,
         stride: usize,
         ty: RawOutputType,
+        len: Option<usize>,
     ) -> Result<Output, Fail> {
         let ty = output_type(ty)?;
+        let names = Names::out();
         if out.is_null() {
-            return Err(Fail::null("out"));
+            return Err(Fail::null(&names.data));
         }
         extent(
             stride,
             s.width() as usize * ty.bytes(),
             s.height(),
-            "output",
+            len,
+            &names,
         )?;
         Ok(Output {
             ptr: out as *mut u8,
@@ -152,27 +222,48 @@ pub(super) unsafe fn put_timings(timings: *mut riskseg_timings, t: Option<crate:
     }
 }
 
-/// Checks a caller's `riskseg_frame_info` (NULL allowed) before anything
-/// is waited for.
-///
-/// # Safety
-/// `info` is NULL or points to a `riskseg_frame_info` whose first two
-/// fields are set.
-pub(super) unsafe fn check_info(info: *mut riskseg_frame_info, what: &str) -> Result<(), Fail> {
-    if info.is_null() {
-        return Ok(());
+/// A caller's `riskseg_frame_info`, checked before anything is waited for.
+pub(super) struct InfoOut {
+    ptr: *mut riskseg_frame_info,
+    /// Its `struct_size`: how much of it to write.
+    size: usize,
+}
+
+impl InfoOut {
+    /// Checks `info` (NULL allowed: nothing is written).
+    ///
+    /// # Safety
+    /// `info` is NULL or points to a `riskseg_frame_info` whose first two
+    /// fields are set.
+    pub(super) unsafe fn check(info: *mut riskseg_frame_info, what: &str) -> Result<InfoOut, Fail> {
+        if info.is_null() {
+            return Ok(InfoOut { ptr: info, size: 0 });
+        }
+        // SAFETY: the caller's contract.
+        let size = unsafe { versioned::check_header(info as *const riskseg_frame_info, what) }?;
+        Ok(InfoOut { ptr: info, size })
     }
-    // SAFETY: the caller's contract.
-    unsafe {
-        check_version(
-            info as *const riskseg_frame_info,
-            what,
-            RISKSEG_FRAME_INFO_VERSION,
-            "set struct_size to sizeof(riskseg_frame_info) and version to \
-             RISKSEG_FRAME_INFO_VERSION",
-        )
-    }?;
-    Ok(())
+
+    /// The caller's `struct_size` (0 for NULL).
+    pub(super) fn size(&self) -> usize {
+        self.size
+    }
+
+    /// Writes what `o` reports, as far as the caller's struct goes; its
+    /// `struct_size` and `version` stay as the caller set them.
+    ///
+    /// # Safety
+    /// The struct checked in `check` is writable for its `struct_size`.
+    pub(super) unsafe fn put(&self, o: &FrameOutput) {
+        if self.ptr.is_null() {
+            return;
+        }
+        let mut info = riskseg_frame_info::from_output(o);
+        // A published size, far below 4 GiB.
+        info.struct_size = self.size as u32;
+        // SAFETY: the caller's contract; `size` is a published size.
+        unsafe { versioned::write_prefix(self.ptr, &info, self.size) };
+    }
 }
 
 /// Borrows a caller's `riskseg_frame` as a [`FrameInput`] for stream `s`.
@@ -186,20 +277,34 @@ pub(super) unsafe fn frame_input<'a>(
     what: &str,
 ) -> Result<FrameInput<'a>, Fail> {
     // SAFETY: the caller's contract.
-    let f = unsafe {
-        check_version(
-            frame,
-            what,
-            RISKSEG_FRAME_VERSION,
-            "fill it with riskseg_frame_default",
+    let f = unsafe { versioned::read(frame, what) }?;
+    // A frame of the first layout has no byte counts: not checked.
+    let lengths = f.has_lengths();
+    let len = |n: usize| lengths.then_some(n);
+    // SAFETY: the caller's contract.
+    let (data, format) = unsafe {
+        input(
+            s,
+            f.data,
+            f.stride_bytes,
+            f.format,
+            len(f.data_bytes),
+            &Names::frame(what),
         )
     }?;
-    // SAFETY: the caller's contract.
-    let (data, format) = unsafe { input(s, f.data, f.stride_bytes, f.format) }?;
     let known = if f.known_mask.is_null() {
         None
     } else {
         let n = s.width() as usize * s.height() as usize;
+        if let Some(got) = len(f.known_mask_bytes).filter(|&got| got < n) {
+            return Err(Fail::new(
+                riskseg_status::InvalidArgument,
+                format!(
+                    "`{what}.known_mask_bytes` is {got}, but the mask has width * height = {n} \
+                     bytes: the buffer at `{what}.known_mask` is too short"
+                ),
+            ));
+        }
         // SAFETY: the caller's contract: `width * height` bytes.
         Some(unsafe { std::slice::from_raw_parts(f.known_mask, n) })
     };

@@ -6,24 +6,46 @@ use std::ffi::{c_char, CString};
 use super::handles::{self, Kind};
 use super::status::{self, guard, riskseg_status, Fail};
 use super::types::*;
+use super::versioned;
 use super::{put, riskseg_engine};
 use crate::Engine;
 
-/// Fills `config` with the defaults (automatic device choice, no
-/// validation), `struct_size` and `version`.
+/// Fills the `struct_size` bytes at `config` with the defaults (automatic
+/// device choice, no validation), that `struct_size` and `version`.
+/// `struct_size` must be a size `riskseg_engine_config` has been published
+/// with (`RISKSEG_STATUS_STRUCT_VERSION` otherwise): pass `sizeof *config`,
+/// as `riskseg_engine_config_default` does.
 ///
 /// Thread-safe.
 ///
 /// # Safety
-/// `config` is NULL or points to a writable `riskseg_engine_config`.
+/// `config` is NULL or writable for `struct_size` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_engine_config_init(
+    config: *mut riskseg_engine_config,
+    struct_size: usize,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe { versioned::init(config, struct_size, "config") }
+    })
+}
+
+/// The library's `riskseg_engine_config_default` symbol, for programs
+/// built against the first published header: fills the struct as first
+/// published. The header declares `riskseg_engine_config_default` as an
+/// inline function that calls `riskseg_engine_config_init` with the
+/// header's own size instead.
+///
+/// # Safety
+/// `config` is NULL or writable for the struct as first published.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_engine_config_default(
     config: *mut riskseg_engine_config,
 ) -> riskseg_status {
-    guard(|| {
-        // SAFETY: the caller's contract.
-        unsafe { put(config, riskseg_engine_config::default_config(), "config") }
-    })
+    use versioned::Versioned;
+    // SAFETY: forwarded.
+    unsafe { riskseg_engine_config_init(config, riskseg_engine_config::SIZES[0]) }
 }
 
 fn new_engine(engine: Engine) -> *mut riskseg_engine {
@@ -52,14 +74,7 @@ pub unsafe extern "C" fn riskseg_engine_create(
             riskseg_engine_config::default_config()
         } else {
             // SAFETY: the caller's contract.
-            *unsafe {
-                check_version(
-                    config,
-                    "config",
-                    RISKSEG_ENGINE_CONFIG_VERSION,
-                    "fill it with riskseg_engine_config_default",
-                )
-            }?
+            unsafe { versioned::read(config, "config") }?
         };
         // SAFETY: the caller's contract on device_name.
         let config = unsafe { config.to_config() }?;
@@ -78,9 +93,13 @@ pub unsafe extern "C" fn riskseg_engine_create(
 /// `storageBuffer8BitAccess` enabled (VkPhysicalDeviceVulkan12Features);
 /// `synchronization2` enabled (VkPhysicalDeviceVulkan13Features, or
 /// VK_KHR_synchronization2 and its feature struct); `queue_family`
-/// supports compute. riskseg submits to `queue` only in
-/// `riskseg_stream_create`, `riskseg_stream_process`,
-/// `riskseg_stream_submit`, `riskseg_stream_submit2`,
+/// supports compute. `device->enabled_features` says which features the
+/// device was created with (pass `VkDeviceCreateInfo.pNext`); without
+/// either feature the call gives `RISKSEG_STATUS_NO_DEVICE` (a
+/// `riskseg_external_device` of the first published size has no
+/// `enabled_features`, and then nothing is checked). riskseg submits to
+/// `queue` only in `riskseg_stream_create`, `riskseg_stream_process` (and
+/// `_n`), `riskseg_stream_submit` (and `_n`), `riskseg_stream_submit2`,
 /// `riskseg_engine_process_batch`, `riskseg_stream_save_model` and
 /// `riskseg_stream_load_model`: the caller must not use the queue from
 /// another thread during those calls (Vulkan's external synchronization
@@ -90,7 +109,8 @@ pub unsafe extern "C" fn riskseg_engine_create(
 ///
 /// # Safety
 /// `device` is NULL or a filled `riskseg_external_device` whose handles are
-/// valid and belong together; `engine` is NULL or writable.
+/// valid and belong together, and whose `enabled_features` is NULL or a
+/// valid `pNext` chain; `engine` is NULL or writable.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_engine_create_external(
     device: *const riskseg_external_device,
@@ -100,16 +120,12 @@ pub unsafe extern "C" fn riskseg_engine_create_external(
         // SAFETY: the caller's contract.
         unsafe { put(engine, std::ptr::null_mut(), "engine")? };
         // SAFETY: the caller's contract.
-        let ext = unsafe {
-            check_version(
-                device,
-                "device",
-                RISKSEG_EXTERNAL_DEVICE_VERSION,
-                "set struct_size to sizeof(riskseg_external_device) and version to \
-                 RISKSEG_EXTERNAL_DEVICE_VERSION",
-            )
-        }?
-        .to_external()?;
+        let x = unsafe { versioned::read(device, "device") }?;
+        let ext = x.to_external()?;
+        if x.has_features() {
+            // SAFETY: the caller's contract on the chain.
+            unsafe { x.check_features() }?;
+        }
         // SAFETY: the caller's contract on the handles.
         let handle = new_engine(unsafe { Engine::from_external(&ext) }?);
         // SAFETY: checked writable above.
@@ -126,7 +142,7 @@ pub unsafe extern "C" fn riskseg_engine_create_external(
 ///
 /// # Safety
 /// `engine` is NULL or a handle from `riskseg_engine_create*` (a destroyed
-/// one is detected as long as its address was not reused).
+/// one, or any other value, is refused with `RISKSEG_STATUS_INVALID_HANDLE`).
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_engine_destroy(engine: *mut riskseg_engine) -> riskseg_status {
     guard(|| {

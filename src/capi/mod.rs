@@ -20,6 +20,7 @@
 pub mod handles;
 pub mod status;
 pub mod types;
+mod versioned;
 
 // The header lists the functions in this order; blank lines keep rustfmt
 // from sorting these.
@@ -43,20 +44,24 @@ pub use types::*;
 
 pub use batch::riskseg_engine_process_batch;
 pub use engine::{
-    riskseg_engine_config_default, riskseg_engine_create, riskseg_engine_create_external,
-    riskseg_engine_destroy, riskseg_engine_device_name, riskseg_engine_take_validation_errors,
+    riskseg_engine_config_default, riskseg_engine_config_init, riskseg_engine_create,
+    riskseg_engine_create_external, riskseg_engine_destroy, riskseg_engine_device_name,
+    riskseg_engine_take_validation_errors,
 };
-pub use frame::{riskseg_frame_default, riskseg_stream_submit2, riskseg_stream_wait2};
+pub use frame::{
+    riskseg_frame_default, riskseg_frame_init, riskseg_stream_submit2, riskseg_stream_wait2,
+};
 pub use model::{riskseg_stream_load_model, riskseg_stream_save_model};
 pub use stream::{
     riskseg_stream_create, riskseg_stream_destroy, riskseg_stream_frame_index, riskseg_stream_poll,
-    riskseg_stream_process, riskseg_stream_record, riskseg_stream_set_timings,
-    riskseg_stream_submit, riskseg_stream_wait,
+    riskseg_stream_process, riskseg_stream_process_n, riskseg_stream_record,
+    riskseg_stream_set_timings, riskseg_stream_submit, riskseg_stream_submit_n,
+    riskseg_stream_wait, riskseg_stream_wait_n,
 };
 
 use status::{guard, Fail};
 
-use crate::{Engine, Params, Stream};
+use crate::{Engine, Stream};
 
 /// An engine: one Vulkan device (riskseg's own, or the caller's) with its
 /// pipelines, shared by the streams created from it. Opaque.
@@ -103,6 +108,34 @@ unsafe fn put<T>(ptr: *mut T, value: T, what: &str) -> Result<(), Fail> {
     Ok(())
 }
 
+/// The major number of the version this header belongs to (`riskseg_version()`
+/// gives the library's at run time).
+pub const RISKSEG_VERSION_MAJOR: u32 = 0;
+/// The minor number of the header's version.
+pub const RISKSEG_VERSION_MINOR: u32 = 1;
+/// The patch number of the header's version.
+pub const RISKSEG_VERSION_PATCH: u32 = 0;
+
+/// A decimal number as cargo gives it in `CARGO_PKG_VERSION_*`.
+const fn decimal(s: &str) -> u32 {
+    let b = s.as_bytes();
+    let mut i = 0;
+    let mut n = 0u32;
+    while i < b.len() {
+        n = n * 10 + (b[i] - b'0') as u32;
+        i += 1;
+    }
+    n
+}
+
+// The header's macros are literals (cbindgen cannot evaluate env!), so the
+// build fails when Cargo.toml's version moves without them.
+const _: () = {
+    assert!(RISKSEG_VERSION_MAJOR == decimal(env!("CARGO_PKG_VERSION_MAJOR")));
+    assert!(RISKSEG_VERSION_MINOR == decimal(env!("CARGO_PKG_VERSION_MINOR")));
+    assert!(RISKSEG_VERSION_PATCH == decimal(env!("CARGO_PKG_VERSION_PATCH")));
+};
+
 /// The library version, e.g. "0.1.0". Static; never NULL.
 ///
 /// Thread-safe.
@@ -134,17 +167,37 @@ pub extern "C" fn riskseg_last_error() -> *const c_char {
     status::last_error_ptr()
 }
 
-/// Fills `params` with the defaults, `struct_size` and `version`.
+/// Fills the `struct_size` bytes at `params` with the defaults, that
+/// `struct_size` and `version`. `struct_size` must be a size
+/// `riskseg_params` has been published with (`RISKSEG_STATUS_STRUCT_VERSION`
+/// otherwise): pass `sizeof *params`, as `riskseg_params_default` does.
 ///
 /// Thread-safe.
 ///
 /// # Safety
-/// `params` is NULL or points to a writable `riskseg_params`.
+/// `params` is NULL or writable for `struct_size` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn riskseg_params_init(
+    params: *mut riskseg_params,
+    struct_size: usize,
+) -> riskseg_status {
+    guard(|| {
+        // SAFETY: the caller's contract.
+        unsafe { versioned::init(params, struct_size, "params") }
+    })
+}
+
+/// The library's `riskseg_params_default` symbol, for programs built
+/// against the first published header, which declared it as a function:
+/// fills the struct as first published. The header declares
+/// `riskseg_params_default` as an inline function that calls
+/// `riskseg_params_init` with the header's own size instead.
+///
+/// # Safety
+/// `params` is NULL or writable for the struct as first published.
 #[no_mangle]
 pub unsafe extern "C" fn riskseg_params_default(params: *mut riskseg_params) -> riskseg_status {
-    guard(|| {
-        let p = riskseg_params::from_params(&Params::default());
-        // SAFETY: the caller's contract.
-        unsafe { put(params, p, "params") }
-    })
+    use versioned::Versioned;
+    // SAFETY: forwarded.
+    unsafe { riskseg_params_init(params, riskseg_params::SIZES[0]) }
 }

@@ -26,9 +26,10 @@ pub enum riskseg_status {
     /// message names the field.
     InvalidParam = 3,
     /// A versioned struct (`riskseg_params`, `riskseg_engine_config`,
-    /// `riskseg_external_device`, `riskseg_frame`, `riskseg_frame_info`) has a `struct_size` or `version` this
-    /// library does not know: fill it with its `_default` function, or set
-    /// both from this header.
+    /// `riskseg_external_device`, `riskseg_frame`, `riskseg_frame_info`)
+    /// has a `struct_size` it was never published with, or a `version`
+    /// this library does not know: fill it with its `_default` function,
+    /// or set both from this header. (Every published size is accepted.)
     StructVersion = 4,
     /// A frame width or height is zero, or the frame is too large for the
     /// device.
@@ -50,7 +51,7 @@ pub enum riskseg_status {
     /// The Vulkan loader (libvulkan.so.1) could not be loaded.
     Loader = 11,
     /// No Vulkan device matches the request, or the device lacks a feature
-    /// riskseg needs.
+    /// riskseg needs (an external device: was created without it).
     NoDevice = 12,
     /// A Vulkan call failed (the message names the call and its VkResult).
     Vulkan = 13,
@@ -112,7 +113,9 @@ impl riskseg_status {
             riskseg_status::InvalidParam => c"a parameter is out of range",
             riskseg_status::StructVersion => c"unknown struct size or version",
             riskseg_status::InvalidFrameSize => c"invalid frame size",
-            riskseg_status::InvalidStride => c"row stride smaller than a row",
+            riskseg_status::InvalidStride => {
+                c"row stride smaller than a row, or so large that the frame's extent overflows"
+            }
             riskseg_status::UnsupportedFormat => c"unsupported format or enum value",
             riskseg_status::InvalidArgument => c"invalid argument",
             riskseg_status::Busy => c"frames in flight prevent it: wait first",

@@ -5,6 +5,7 @@ use std::ffi::{c_char, c_int, c_void, CStr};
 use ash::vk;
 
 use super::status::{riskseg_status, Fail};
+use super::versioned::Versioned;
 use crate::{
     Criterion, DeviceSelector, EngineConfig, FrameOutput, Learning, NewWeight, Params, PixelFormat,
     Timings,
@@ -24,6 +25,7 @@ pub const RISKSEG_FRAME_INFO_VERSION: u32 = 1;
 /// `riskseg_frame.known_mask`: outside [0, 1], so "known" (e.g. the
 /// robot itself) is told apart from "free" and "obstacle". `uint8_t`
 /// output has no spare value and writes 0 there: the mask tells them apart.
+/// (The header declares it by hand, as `(-1.0f)`: see cbindgen.toml.)
 pub const RISKSEG_KNOWN: f32 = -1.0;
 const _: () = assert!(RISKSEG_KNOWN == crate::KNOWN);
 
@@ -114,23 +116,24 @@ pub struct riskseg_params {
     pub w_init: f32,
     /// Annealing steps, 0..=1000 (0: no spatial coherence).
     pub k_max: u32,
-    /// Weight of the statistical term, > 0.
+    /// Weight of the statistical term in (0, 1e6].
     pub w_stat: f32,
-    /// Weight of the spatial term, >= 0.
+    /// Weight of the spatial term in [0, 1e6].
     pub w_spat: f32,
     /// Edge threshold in [0, 1].
     pub theta_edge: f32,
     /// Start temperature in (0, 1].
     pub t0: f32,
-    /// Parzen window width in color levels, (0, 255].
+    /// Parzen window width in color levels in (0, 255].
     pub sigma: f32,
-    /// Novelty mass of a never-seen color, > 0.
+    /// Novelty mass of a never-seen color in (0, 1e6].
     pub novelty: f32,
-    /// Replacement threshold on p(background), [0, 1].
+    /// Replacement threshold on p(background) in [0, 1].
     pub theta_replace: f32,
-    /// Frames learned traditionally at the start of a stream.
+    /// Frames learned traditionally at the start of a stream,
+    /// 0..=4294967295 (any).
     pub bootstrap_frames: u32,
-    /// Weight of prototypes created during bootstrap, [0, 1].
+    /// Weight of prototypes created during bootstrap in [0, 1].
     pub bootstrap_weight: f32,
     /// Eviction rule.
     pub criterion: RawCriterion,
@@ -344,9 +347,146 @@ pub struct riskseg_external_device {
     pub queue_family: u32,
     /// A `VkQueue` of that family.
     pub queue: riskseg_vk_queue,
+    /// The features `device` was created with: the `pNext` chain given to
+    /// `vkCreateDevice` (`VkDeviceCreateInfo.pNext`), or any chain of
+    /// Vulkan structs that holds them. riskseg reads
+    /// `VkPhysicalDeviceVulkan12Features` or
+    /// `VkPhysicalDevice8BitStorageFeatures` (`storageBuffer8BitAccess`) and
+    /// `VkPhysicalDeviceVulkan13Features` or
+    /// `VkPhysicalDeviceSynchronization2Features` (`synchronization2`), and
+    /// skips every other struct; NULL is a chain that enables nothing.
+    /// Either feature missing is `RISKSEG_STATUS_NO_DEVICE`, before any
+    /// Vulkan call. Added after the first published header: with the first
+    /// struct size the library cannot know the features, and checks none
+    /// (a device without them then fails at the first frame, as invalid
+    /// usage).
+    pub enabled_features: *const c_void,
 }
 
+/// `riskseg_external_device` as first published (commit 0ddfc0d), for its size:
+/// the fields up to `queue`.
+#[repr(C)]
+#[derive(Clone, Copy)]
+#[allow(dead_code)]
+struct riskseg_external_device_v1 {
+    struct_size: u32,
+    version: u32,
+    get_instance_proc_addr: riskseg_pfn_get_instance_proc_addr,
+    instance: riskseg_vk_instance,
+    physical_device: riskseg_vk_physical_device,
+    device: riskseg_vk_device,
+    queue_family: u32,
+    queue: riskseg_vk_queue,
+}
+
+// The first layout is a prefix of today's.
+const _: () = {
+    use std::mem::offset_of;
+    type V1 = riskseg_external_device_v1;
+    type Now = riskseg_external_device;
+    assert!(offset_of!(V1, get_instance_proc_addr) == offset_of!(Now, get_instance_proc_addr));
+    assert!(offset_of!(V1, instance) == offset_of!(Now, instance));
+    assert!(offset_of!(V1, physical_device) == offset_of!(Now, physical_device));
+    assert!(offset_of!(V1, device) == offset_of!(Now, device));
+    assert!(offset_of!(V1, queue_family) == offset_of!(Now, queue_family));
+    assert!(offset_of!(V1, queue) == offset_of!(Now, queue));
+    assert!(size_of::<V1>() <= offset_of!(Now, enabled_features));
+};
+
+/// How many structs of a `pNext` chain are read at most: a longer one is
+/// taken for a cycle.
+const MAX_CHAIN: usize = 256;
+
 impl riskseg_external_device {
+    /// Whether the caller's struct has `enabled_features` (its
+    /// `struct_size` is not the first published one).
+    pub fn has_features(&self) -> bool {
+        self.struct_size as usize >= size_of::<riskseg_external_device>()
+    }
+
+    /// Checks that `enabled_features` enables what riskseg needs.
+    ///
+    /// # Safety
+    /// `enabled_features` is NULL or a valid Vulkan `pNext` chain.
+    pub unsafe fn check_features(&self) -> Result<(), Fail> {
+        let (mut storage8, mut sync2) = (false, false);
+        let mut next = self.enabled_features as *const vk::BaseInStructure<'_>;
+        let mut n = 0;
+        while !next.is_null() {
+            n += 1;
+            if n > MAX_CHAIN {
+                return Err(Fail::new(
+                    riskseg_status::InvalidArgument,
+                    format!(
+                        "riskseg_external_device.enabled_features: the chain has more than \
+                         {MAX_CHAIN} structs (a cycle?)"
+                    ),
+                ));
+            }
+            // SAFETY: the caller's contract: every struct of the chain
+            // begins with sType and pNext, and is the struct its sType
+            // names; unaligned reads tolerate any pointer.
+            let base = unsafe { next.read_unaligned() };
+            match base.s_type {
+                vk::StructureType::PHYSICAL_DEVICE_VULKAN_1_2_FEATURES => {
+                    // SAFETY: as above.
+                    let f = unsafe {
+                        (next as *const vk::PhysicalDeviceVulkan12Features<'_>).read_unaligned()
+                    };
+                    storage8 |= f.storage_buffer8_bit_access == vk::TRUE;
+                }
+                vk::StructureType::PHYSICAL_DEVICE_8BIT_STORAGE_FEATURES => {
+                    // SAFETY: as above.
+                    let f = unsafe {
+                        (next as *const vk::PhysicalDevice8BitStorageFeatures<'_>).read_unaligned()
+                    };
+                    storage8 |= f.storage_buffer8_bit_access == vk::TRUE;
+                }
+                vk::StructureType::PHYSICAL_DEVICE_VULKAN_1_3_FEATURES => {
+                    // SAFETY: as above.
+                    let f = unsafe {
+                        (next as *const vk::PhysicalDeviceVulkan13Features<'_>).read_unaligned()
+                    };
+                    sync2 |= f.synchronization2 == vk::TRUE;
+                }
+                vk::StructureType::PHYSICAL_DEVICE_SYNCHRONIZATION_2_FEATURES => {
+                    // SAFETY: as above.
+                    let f = unsafe {
+                        (next as *const vk::PhysicalDeviceSynchronization2Features<'_>)
+                            .read_unaligned()
+                    };
+                    sync2 |= f.synchronization2 == vk::TRUE;
+                }
+                _ => {}
+            }
+            next = base.p_next;
+        }
+        let missing = match (storage8, sync2) {
+            (true, true) => return Ok(()),
+            (false, _) => {
+                "storageBuffer8BitAccess (in VkPhysicalDeviceVulkan12Features or \
+                 VkPhysicalDevice8BitStorageFeatures)"
+            }
+            (true, false) => {
+                "synchronization2 (in VkPhysicalDeviceVulkan13Features, or \
+                 VkPhysicalDeviceSynchronization2Features with VK_KHR_synchronization2)"
+            }
+        };
+        let chain = if self.enabled_features.is_null() {
+            " (riskseg_external_device.enabled_features is NULL: pass the pNext chain given \
+             to vkCreateDevice)"
+        } else {
+            ""
+        };
+        Err(Fail::new(
+            riskseg_status::NoDevice,
+            format!(
+                "the external device was created without {missing}, which riskseg needs; \
+                 enable it in vkCreateDevice{chain}"
+            ),
+        ))
+    }
+
     /// The Rust description, with every handle checked for NULL.
     pub fn to_external(&self) -> Result<crate::ExternalDevice, Fail> {
         use vk::Handle;
@@ -429,7 +569,8 @@ impl riskseg_timings {
 
 /// One input frame with every option, for `riskseg_stream_submit2` and
 /// `riskseg_engine_process_batch`. Fill with `riskseg_frame_default`, then
-/// set the fields.
+/// set the fields: `data`, `stride_bytes`, `format` and `data_bytes` at
+/// least.
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct riskseg_frame {
@@ -452,10 +593,47 @@ pub struct riskseg_frame {
     /// The caller's capture time in nanoseconds (any clock), returned in
     /// `riskseg_frame_info.timestamp_ns`.
     pub timestamp_ns: u64,
+    /// The size in bytes of the buffer at `data`: at least the frame's
+    /// extent, `(height - 1) * stride_bytes + width * bytes_per_pixel`,
+    /// else the frame is refused with `RISKSEG_STATUS_INVALID_ARGUMENT`
+    /// (0, the default, is always refused). Added after the first
+    /// published header: a `riskseg_frame` of the first layout has neither
+    /// byte count, and its buffers are not checked.
+    pub data_bytes: usize,
+    /// The size in bytes of the buffer at `known_mask` when it is not
+    /// NULL: at least `width * height`, else the frame is refused with
+    /// `RISKSEG_STATUS_INVALID_ARGUMENT`. Ignored when `known_mask` is NULL.
+    pub known_mask_bytes: usize,
 }
 
+/// `riskseg_frame` as first published (commit 0ddfc0d), for its size: the
+/// fields up to `timestamp_ns`.
+#[repr(C)]
+#[derive(Clone, Copy)]
+#[allow(dead_code)]
+struct riskseg_frame_v1 {
+    struct_size: u32,
+    version: u32,
+    data: *const c_void,
+    stride_bytes: usize,
+    format: RawPixelFormat,
+    known_mask: *const u8,
+    timestamp_ns: u64,
+}
+
+// The first layout is a prefix of today's.
+const _: () = {
+    use std::mem::offset_of;
+    assert!(offset_of!(riskseg_frame_v1, data) == offset_of!(riskseg_frame, data));
+    assert!(offset_of!(riskseg_frame_v1, stride_bytes) == offset_of!(riskseg_frame, stride_bytes));
+    assert!(offset_of!(riskseg_frame_v1, format) == offset_of!(riskseg_frame, format));
+    assert!(offset_of!(riskseg_frame_v1, known_mask) == offset_of!(riskseg_frame, known_mask));
+    assert!(offset_of!(riskseg_frame_v1, timestamp_ns) == offset_of!(riskseg_frame, timestamp_ns));
+    assert!(size_of::<riskseg_frame_v1>() <= offset_of!(riskseg_frame, data_bytes));
+};
+
 impl riskseg_frame {
-    /// The defaults: no data, RGB8, no mask, timestamp 0.
+    /// The defaults: no data, RGB8, no mask, timestamp 0, byte counts 0.
     pub fn default_frame() -> riskseg_frame {
         riskseg_frame {
             struct_size: size_of::<riskseg_frame>() as u32,
@@ -465,7 +643,15 @@ impl riskseg_frame {
             format: riskseg_pixel_format::Rgb8 as c_int,
             known_mask: std::ptr::null(),
             timestamp_ns: 0,
+            data_bytes: 0,
+            known_mask_bytes: 0,
         }
+    }
+
+    /// Whether the caller's struct has `data_bytes` and
+    /// `known_mask_bytes` (its `struct_size` is not the first published one).
+    pub fn has_lengths(&self) -> bool {
+        self.struct_size as usize >= size_of::<riskseg_frame>()
     }
 }
 
@@ -538,42 +724,91 @@ impl riskseg_output_type {
     }
 }
 
-/// Reads the `struct_size` and `version` that begin every versioned
-/// struct and checks them against the current ones before anything else
-/// of the struct is read.
-///
-/// # Safety
-/// `ptr` is NULL or points to at least two readable `u32`, and to a whole
-/// `T` when they match.
-pub unsafe fn check_version<'a, T>(
-    ptr: *const T,
-    what: &str,
-    version: u32,
-    how: &str,
-) -> Result<&'a T, Fail> {
-    if ptr.is_null() {
-        return Err(Fail::null(what));
-    }
-    let head = ptr as *const u32;
-    // SAFETY: the caller's contract; unaligned reads tolerate any pointer.
-    let (size, ver) = unsafe { (head.read_unaligned(), head.add(1).read_unaligned()) };
-    let want = size_of::<T>();
-    if size as usize != want || ver != version {
-        return Err(Fail::new(
-            riskseg_status::StructVersion,
-            format!(
-                "{what} has struct_size {size} and version {ver}; this library expects \
-                 {want} and {version} ({how})"
-            ),
-        ));
-    }
-    if (ptr as usize) % align_of::<T>() != 0 {
-        return Err(Fail::new(
-            riskseg_status::InvalidArgument,
-            format!("{what} is not aligned to {} bytes", align_of::<T>()),
-        ));
-    }
-    // SAFETY: the caller says it points to a `T` of the size it declares,
-    // which is ours; aligned as checked.
-    Ok(unsafe { &*ptr })
+/// The last published size of a versioned struct is its size now.
+const fn last_is_current<T: Versioned>() -> bool {
+    !T::SIZES.is_empty() && T::SIZES[T::SIZES.len() - 1] == size_of::<T>()
 }
+
+// The published sizes of each versioned struct, oldest first: a struct
+// that grows appends its new size (and keeps accepting the old ones).
+impl Versioned for riskseg_params {
+    const NAME: &'static str = "riskseg_params";
+    const VERSION: u32 = RISKSEG_PARAMS_VERSION;
+    /// The first published header (commit 0ddfc0d).
+    const SIZES: &'static [usize] = &[size_of::<riskseg_params>()];
+    const HOW: &'static str = "fill it with riskseg_params_default";
+    fn defaults() -> Self {
+        riskseg_params::from_params(&Params::default())
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_params>());
+
+impl Versioned for riskseg_engine_config {
+    const NAME: &'static str = "riskseg_engine_config";
+    const VERSION: u32 = RISKSEG_ENGINE_CONFIG_VERSION;
+    /// The first published header (commit 0ddfc0d).
+    const SIZES: &'static [usize] = &[size_of::<riskseg_engine_config>()];
+    const HOW: &'static str = "fill it with riskseg_engine_config_default";
+    fn defaults() -> Self {
+        riskseg_engine_config::default_config()
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_engine_config>());
+
+impl Versioned for riskseg_external_device {
+    const NAME: &'static str = "riskseg_external_device";
+    const VERSION: u32 = RISKSEG_EXTERNAL_DEVICE_VERSION;
+    /// The first published header (commit 0ddfc0d); then `enabled_features`.
+    const SIZES: &'static [usize] = &[
+        size_of::<riskseg_external_device_v1>(),
+        size_of::<riskseg_external_device>(),
+    ];
+    const HOW: &'static str = "set struct_size to sizeof(riskseg_external_device) and version to \
+                               RISKSEG_EXTERNAL_DEVICE_VERSION";
+    fn defaults() -> Self {
+        riskseg_external_device {
+            struct_size: size_of::<riskseg_external_device>() as u32,
+            version: RISKSEG_EXTERNAL_DEVICE_VERSION,
+            get_instance_proc_addr: None,
+            instance: std::ptr::null_mut(),
+            physical_device: std::ptr::null_mut(),
+            device: std::ptr::null_mut(),
+            queue_family: 0,
+            queue: std::ptr::null_mut(),
+            enabled_features: std::ptr::null(),
+        }
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_external_device>());
+
+impl Versioned for riskseg_frame {
+    const NAME: &'static str = "riskseg_frame";
+    const VERSION: u32 = RISKSEG_FRAME_VERSION;
+    /// The first published header (commit 0ddfc0d); then `data_bytes` and
+    /// `known_mask_bytes`.
+    const SIZES: &'static [usize] = &[size_of::<riskseg_frame_v1>(), size_of::<riskseg_frame>()];
+    const HOW: &'static str = "fill it with riskseg_frame_default";
+    fn defaults() -> Self {
+        riskseg_frame::default_frame()
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_frame>());
+
+impl Versioned for riskseg_frame_info {
+    const NAME: &'static str = "riskseg_frame_info";
+    const VERSION: u32 = RISKSEG_FRAME_INFO_VERSION;
+    /// The first published header (commit 0ddfc0d).
+    const SIZES: &'static [usize] = &[size_of::<riskseg_frame_info>()];
+    const HOW: &'static str = "set struct_size to sizeof(riskseg_frame_info) and version to \
+                               RISKSEG_FRAME_INFO_VERSION";
+    fn defaults() -> Self {
+        riskseg_frame_info {
+            struct_size: size_of::<riskseg_frame_info>() as u32,
+            version: RISKSEG_FRAME_INFO_VERSION,
+            sequence: 0,
+            timestamp_ns: 0,
+            timings: riskseg_timings::default(),
+        }
+    }
+}
+const _: () = assert!(last_is_current::<riskseg_frame_info>());
