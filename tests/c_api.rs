@@ -551,11 +551,7 @@ fn valgrind(name: &str, exe: &Path, args: &[&str]) -> Option<Output> {
         root().join("tests/c/valgrind.supp").display()
     ))
     .arg(exe)
-    .args(args)
-    // The small rows kernel: JIT-compiling the CPU tiles kernel (large
-    // straight-line code) under valgrind takes minutes, and valgrind checks
-    // riskseg's host code, which is the same for both.
-    .env("RISKSEG_ANNEAL", "rows");
+    .args(args);
     Some(run(cmd))
 }
 

@@ -237,7 +237,10 @@ fn bad_frame_sizes_are_refused() {
 #[test]
 fn too_large_integers_say_so() {
     let mut p = Params::default();
-    let e = p.set("bootstrap_frames", "4294967296").unwrap_err().to_string();
+    let e = p
+        .set("bootstrap_frames", "4294967296")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("too large") && e.contains("4294967295"), "{e}");
     let e = p.set("bootstrap_frames", "-1").unwrap_err().to_string();
     assert!(e.contains("not a non-negative integer"), "{e}");
