@@ -22,7 +22,7 @@ fn valid_file(rng: &mut Rng) -> ModelFile {
     ModelFile {
         width: w,
         height: h,
-        frame_index: rng.next_u64(),
+        frame_index: rng.next_u64() >> 1, // at most MAX_FRAME_INDEX
         params: Params {
             k,
             beta: rng.unit(),
