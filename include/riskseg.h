@@ -96,7 +96,7 @@ typedef riskseg_vk_void_function(RISKSEG_VKAPI_PTR *riskseg_pfn_get_instance_pro
 /**
  * The minor number of the header's version.
  */
-#define RISKSEG_VERSION_MINOR 1
+#define RISKSEG_VERSION_MINOR 2
 
 /**
  * The patch number of the header's version.
@@ -634,7 +634,7 @@ extern "C" {
 #endif // __cplusplus
 
 /**
- * The library version, e.g. "0.1.0". Static; never NULL.
+ * The library version, e.g. "0.2.0". Static; never NULL.
  *
  * Thread-safe.
  */

@@ -112,7 +112,7 @@ unsafe fn put<T>(ptr: *mut T, value: T, what: &str) -> Result<(), Fail> {
 /// gives the library's at run time).
 pub const RISKSEG_VERSION_MAJOR: u32 = 0;
 /// The minor number of the header's version.
-pub const RISKSEG_VERSION_MINOR: u32 = 1;
+pub const RISKSEG_VERSION_MINOR: u32 = 2;
 /// The patch number of the header's version.
 pub const RISKSEG_VERSION_PATCH: u32 = 0;
 
@@ -136,7 +136,7 @@ const _: () = {
     assert!(RISKSEG_VERSION_PATCH == decimal(env!("CARGO_PKG_VERSION_PATCH")));
 };
 
-/// The library version, e.g. "0.1.0". Static; never NULL.
+/// The library version, e.g. "0.2.0". Static; never NULL.
 ///
 /// Thread-safe.
 #[no_mangle]
