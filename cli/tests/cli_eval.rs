@@ -6,7 +6,7 @@ mod cli_support;
 // The scoring module itself, as `riskseg eval` has it (a binary crate's
 // modules are not importable from its tests).
 #[allow(dead_code)]
-#[path = "../src/eval.rs"]
+#[path = "../src/eval/mod.rs"]
 mod eval;
 
 use std::fs;
