@@ -200,21 +200,25 @@ const ANNEAL: KernelInfo = KernelInfo {
     grid: Grid::AnnealBlocks,
 };
 
+/// What prototype replacement reads (glsl/replace.glsl), in replace.comp
+/// and, where learning walks the frame, in learn.comp itself.
+const REPLACEMENT_READS: &[Binding] = &[
+    Src,
+    b(Buf::Frame),
+    b(Buf::Aux),
+    b(Buf::Mask),
+    b(Buf::Protos),
+    b(Buf::Weights),
+    b(Buf::Slots),
+    b(Buf::Replace),
+    b(Buf::ReplaceCount),
+];
+
 // Learn also replaces on a CPU device (the walk); the reads and
 // writes are those of both passes.
 const LEARN: KernelInfo = KernelInfo {
     name: "learn",
-    reads: &[
-        Src,
-        b(Buf::Frame),
-        b(Buf::Aux),
-        b(Buf::Mask),
-        b(Buf::Protos),
-        b(Buf::Weights),
-        b(Buf::Slots),
-        b(Buf::Replace),
-        b(Buf::ReplaceCount),
-    ],
+    reads: REPLACEMENT_READS,
     writes: &[
         Dst,
         b(Buf::Aux),
@@ -229,17 +233,7 @@ const LEARN: KernelInfo = KernelInfo {
 
 const REPLACE: KernelInfo = KernelInfo {
     name: "replace",
-    reads: &[
-        Src,
-        b(Buf::Frame),
-        b(Buf::Aux),
-        b(Buf::Mask),
-        b(Buf::Protos),
-        b(Buf::Weights),
-        b(Buf::Slots),
-        b(Buf::Replace),
-        b(Buf::ReplaceCount),
-    ],
+    reads: REPLACEMENT_READS,
     writes: &[b(Buf::Aux), b(Buf::Protos), b(Buf::Weights), b(Buf::Slots)],
     grid: Grid::ReplaceList,
 };

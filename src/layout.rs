@@ -290,7 +290,9 @@ mod tests {
                 let h = k.div_ceil(2);
                 assert_eq!(model_index(h - 1, 0, k, n), (h - 1) * 32);
                 let words: Vec<u32> = (0..(k * n) as u32).collect();
-                let one = ModelChunks::new(k, n, u64::MAX, u64::MAX).unwrap();
+                let Ok(one) = ModelChunks::new(k, n, u64::MAX, u64::MAX) else {
+                    panic!("k {k}, n {n}: one buffer refused");
+                };
                 assert_eq!(one.buffers, 1);
                 let dev = to_device(&words, &one);
                 assert_eq!(from_device(&dev, &one), words);
