@@ -218,11 +218,7 @@ impl Plan {
     /// The plan of `spec` for a stream of geometry `g` on `profile`.
     pub(crate) fn build(profile: &Profile, g: &Geometry, spec: PlanSpec) -> Plan {
         type St = vk::PipelineStageFlags2;
-        let dispatches = if g.k_max > 0 {
-            profile.anneal.dispatches(g.k_max)
-        } else {
-            0
-        };
+        let dispatches = profile.anneal.dispatches(g.k_max);
         let (learn_route, _, out_buf) = final_route(dispatches);
         let dispatch = |kernel, route, push| Op::Dispatch {
             kernel,
@@ -309,11 +305,7 @@ impl Plan {
     /// The previous frame's deferred weight update alone (before the model
     /// is read, or stages run alone).
     pub(crate) fn flush(profile: &Profile, g: &Geometry) -> Plan {
-        let dispatches = if g.k_max > 0 {
-            profile.anneal.dispatches(g.k_max)
-        } else {
-            0
-        };
+        let dispatches = profile.anneal.dispatches(g.k_max);
         let ops = [
             Op::PreviousWork,
             Op::Dispatch {

@@ -258,11 +258,7 @@ impl Stream {
 
     /// Annealing dispatches per frame.
     fn anneal_dispatches(&self) -> u32 {
-        if self.params.k_max == 0 {
-            0
-        } else {
-            self.ctx.profile.anneal.dispatches(self.params.k_max)
-        }
+        self.ctx.profile.anneal.dispatches(self.params.k_max)
     }
 
     /// Replacement lists, one per learn workgroup where learning walks the
